@@ -97,7 +97,7 @@ pub fn ks(sample: &[f64], cdf: impl Fn(f64) -> f64) -> f64 {
 
 pub fn run(plants: usize, secs: f64) -> anyhow::Result<Vec<Row>> {
     let dir = util::scratch("fidelity")?;
-    let mut c = Command::new(util::bin("controller"));
+    let mut c = Command::new(util::controller_bin());
     c.args(["--listen", "127.0.0.1:0"]);
     let mut ctrl = util::spawn_server(c)?;
     let record = dir.join("record.csv");
@@ -186,6 +186,13 @@ pub fn run(plants: usize, secs: f64) -> anyhow::Result<Vec<Row>> {
     let (pp, via, paced) = ping_pong(2000)?;
     let (q50, q99) = (quantile(&paced, 0.5), quantile(&paced, 0.99));
     let (a50, a99) = (quantile(&added, 0.5), quantile(&added, 0.99));
+    let spread = format!(
+        "p25 {}, p75 {}, p90 {}",
+        us(quantile(&added, 0.25)),
+        us(quantile(&added, 0.75)),
+        us(quantile(&added, 0.9))
+    );
+    let to_send = fleet["sample_to_send_p50_s"].as_f64().unwrap_or(f64::NAN);
     let (p50, p99) = (quantile(&pp, 0.5), quantile(&pp, 0.99));
     let (v50, v99) = (quantile(&via, 0.5), quantile(&via, 0.99));
     Ok(vec![
@@ -200,9 +207,11 @@ pub fn run(plants: usize, secs: f64) -> anyhow::Result<Vec<Row>> {
             "2. runtime-added latency p50 (RTT - injected)",
             "<= 50 us",
             format!(
-                "{} ({} loops matched, {unmatched} plants unmatched)",
+                "{} ({spread}; {} loops matched, {unmatched} plants unmatched; the plant's \
+                 own sample-to-send p50 {})",
                 us(a50),
-                added.len()
+                added.len(),
+                us(to_send)
             ),
             format!(
                 "raw UDP ping-pong: {}; paced one per {} ms like the loop: {} \

@@ -36,7 +36,7 @@ fn one(
 ) -> anyhow::Result<Point> {
     let tag = sockets.map_or("pp".to_string(), |k| k.to_string());
     let rep = dir.join(format!("controller-{n}-{tag}.json"));
-    let mut c = Command::new(util::bin("controller"));
+    let mut c = Command::new(util::controller_bin());
     c.args([
         "--listen",
         "127.0.0.1:0",

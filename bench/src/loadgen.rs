@@ -135,7 +135,7 @@ pub fn run(sizes: &[usize], secs: f64) -> anyhow::Result<Vec<Row>> {
     let mut largest = 0;
     for &n in sizes {
         let rep = dir.join(format!("controller-{n}.json"));
-        let mut c = Command::new(util::bin("controller"));
+        let mut c = Command::new(util::controller_bin());
         c.args([
             "--listen",
             "127.0.0.1:0",

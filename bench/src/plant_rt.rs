@@ -49,7 +49,7 @@ fn f(v: &Value, k: &str) -> f64 {
 
 pub fn run(secs: f64) -> anyhow::Result<Vec<Row>> {
     let dir = util::scratch("plant-rt")?;
-    let mut c = Command::new(util::bin("controller"));
+    let mut c = Command::new(util::controller_bin());
     c.args(["--listen", "127.0.0.1:0"]);
     let mut ctrl = util::spawn_server(c)?;
     let to = ctrl.addr.to_string();

@@ -70,6 +70,14 @@ pub fn proxy_bin() -> PathBuf {
         .unwrap_or_else(|| bin("netem-proxy"))
 }
 
+/// The `controller` binary the benchmarks run: `$BENCH_CONTROLLER` if set (another build,
+/// or a wrapper adding flags such as `--no-realtime`), else the sibling binary.
+pub fn controller_bin() -> PathBuf {
+    std::env::var_os("BENCH_CONTROLLER")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| bin("controller"))
+}
+
 /// Build plant, controller and netem-proxy in our profile when cargo started us.
 pub fn ensure_built() -> anyhow::Result<()> {
     let Ok(cargo) = std::env::var("CARGO") else {

@@ -2,21 +2,32 @@
 //! of plants over one UDP socket. [`run`] drives the I/O-free
 //! [`common::controller_core::ControllerCore`] with the wall clock.
 //!
-//! I/O is batched ([`shell::mmsg`]): each wake-up takes up to [`BATCH`] queued datagrams
-//! with one `recvmmsg` and hands them to the core in order; replies go out with one
-//! `sendmmsg` per [`SEND_EVERY`] datagrams (one: each reply at once). The handling time
-//! of a datagram runs from the core taking it to the `sendmmsg` that handed its reply to
-//! the kernel (including any wait for the other replies of its group).
+//! One OS thread owns the socket (like `netem-proxy`'s datapath): it sleeps in a blocking
+//! `recvmmsg(MSG_WAITFORONE)` ([`shell::mmsg::RecvBatch::recv_wait`]), so an arriving
+//! datagram wakes it directly, with no `epoll` round and no async runtime between the
+//! kernel and the core; it takes up to [`BATCH`] queued datagrams per call and hands them
+//! to the core in order; replies go out with one `sendmmsg` per [`SEND_EVERY`] datagrams
+//! (one: each reply at once). Asked to ([`ServeOptions::realtime`], `--realtime`), the
+//! thread runs `SCHED_FIFO` ([`shell::sched::CONTROLLER_PRIORITY`]), so a datagram's
+//! wake-up does not wait for an ordinary process's time slice. The async caller only waits
+//! for shutdown; the thread sees it within [`MAX_WAIT`].
+//!
+//! Figures in the [`ControllerReport`]: `handling`, from the core taking a datagram to the
+//! `sendmmsg` that handed its reply to the kernel; `wake`, from the kernel's arrival stamp
+//! (`SO_TIMESTAMPNS`) of a datagram to the core taking it (this process's wake-up).
 
 use common::controller_core::{ControllerConfig, ControllerCore, ControllerCounters};
+use common::reservoir::Reservoir;
 use common::stats::Summary;
-use shell::mmsg::{RecvBatch, SendBatch};
+use shell::mmsg::{self, RecvBatch, SendBatch};
 use shell::Clock;
 use std::future::Future;
-use std::net::SocketAddr;
-use std::os::fd::AsRawFd;
-use tokio::io::Interest;
-use tokio::net::UdpSocket;
+use std::io;
+use std::net::{SocketAddr, UdpSocket};
+use std::os::fd::{AsRawFd, RawFd};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
 
 /// What the controller reports when it stops.
 #[derive(Debug, Clone, serde::Serialize)]
@@ -25,35 +36,202 @@ pub struct ControllerReport {
     pub sessions_at_end: usize,
     /// Time from datagram received to reply handed to the socket (s).
     pub handling: Summary,
+    /// Time from the kernel's arrival stamp to the core taking the datagram (s): the
+    /// controller's wake-up (empty where the kernel gives no stamps).
+    pub wake: Summary,
     pub send_errors: u64,
     /// Failed receives (e.g. ICMP errors reported on the socket), skipped.
     pub recv_errors: u64,
+    /// The I/O thread ran `SCHED_FIFO`.
+    pub realtime: bool,
+}
+
+/// How the controller serves, besides its configuration.
+#[derive(Clone, Default)]
+pub struct ServeOptions {
+    /// Authenticate every packet with this key (replies of new sessions are then numbered
+    /// from the wall-clock time in ns, so a restarted controller's replies pass the plants'
+    /// replay windows).
+    pub key: Option<Arc<common::auth::Key>>,
+    /// Ask for `SCHED_FIFO` for the I/O thread (best effort).
+    pub realtime: bool,
 }
 
 /// Receive buffer asked for (the kernel caps it at `net.core.rmem_max`): room for a burst
 /// of thousands of sensor packets when a whole fleet's ticks fire together.
 const RCVBUF_BYTES: libc::c_int = 8 << 20;
 
-/// Datagrams handled per wake-up (one `recvmmsg`, one `sendmmsg`) before the loop looks
-/// at shutdown and timers again: at ~1.5 us each, a full batch adds under 50 us.
+/// Datagrams handled per wake-up (one `recvmmsg`) before the loop looks at shutdown and
+/// timers again: at ~1.5 us each, a full batch adds under 50 us.
 pub const BATCH: usize = 32;
 
 /// Replies sent together (one `sendmmsg`). 1: each reply leaves as soon as it is
 /// computed. Measured with `bench loadgen`: groups of 8 raised the handling p99 from
-/// 20-50 us to ~1 ms (a host stall during a group delays all of its replies) for no gain
+/// 20-50 us to ~1 ms (a host stall during a group delays all of it) for no gain
 /// in throughput; the receive side's batching is what helps (no loss at N = 4000).
 pub const SEND_EVERY: usize = 1;
 
-/// Send everything queued in `tx`, waiting for the socket when its buffer is full.
-/// Returns the number of datagrams that could not be sent.
-async fn flush(socket: &UdpSocket, tx: &mut SendBatch) -> u64 {
+/// Longest sleep in the kernel before the thread looks at shutdown and the core's timers
+/// (session eviction, whose deadlines are seconds away) again.
+pub const MAX_WAIT: Duration = Duration::from_millis(20);
+
+/// Longest wait for room in the socket's send buffer before the queued replies count as
+/// send errors.
+const SEND_WAIT_MS: i32 = 100;
+
+/// Serve until `shutdown` resolves.
+pub async fn run(
+    socket: tokio::net::UdpSocket,
+    cfg: ControllerConfig,
+    shutdown: impl Future<Output = ()>,
+) -> anyhow::Result<ControllerReport> {
+    run_with(socket, cfg, ServeOptions::default(), shutdown).await
+}
+
+/// [`run`] with [`ServeOptions`].
+pub async fn run_with(
+    socket: tokio::net::UdpSocket,
+    cfg: ControllerConfig,
+    opts: ServeOptions,
+    shutdown: impl Future<Output = ()>,
+) -> anyhow::Result<ControllerReport> {
+    let socket = socket.into_std()?;
+    socket.set_nonblocking(false)?;
+    let stop = Arc::new(AtomicBool::new(false));
+    let (done_tx, done_rx) = tokio::sync::oneshot::channel();
+    let flag = stop.clone();
+    std::thread::Builder::new()
+        .name("controller-io".into())
+        .spawn(move || {
+            let _ = done_tx.send(serve(socket, cfg, opts, &flag));
+        })?;
+    tokio::pin!(done_rx);
+    tokio::select! {
+        r = &mut done_rx => return r?,
+        _ = shutdown => stop.store(true, Ordering::Relaxed),
+    }
+    done_rx.await?
+}
+
+/// The I/O thread: blocking receive, the core, replies; until `stop` is set.
+fn serve(
+    socket: UdpSocket,
+    cfg: ControllerConfig,
+    opts: ServeOptions,
+    stop: &AtomicBool,
+) -> anyhow::Result<ControllerReport> {
     let fd = socket.as_raw_fd();
+    let realtime =
+        opts.realtime && shell::sched::try_set_realtime(shell::sched::CONTROLLER_PRIORITY);
+    if opts.realtime && !realtime {
+        tracing::info!("SCHED_FIFO refused: serving as an ordinary thread");
+    }
+    mmsg::set_rcvbuf(fd, RCVBUF_BYTES);
+    mmsg::set_recv_timeout(fd, MAX_WAIT)?;
+    if let Err(e) = mmsg::enable_timestamps(fd) {
+        tracing::debug!("SO_TIMESTAMPNS refused ({e}): no wake-up figures");
+    }
+    let clock = Clock::start();
+    let mut core: ControllerCore<SocketAddr> = ControllerCore::new(cfg);
+    if let Some(k) = opts.key {
+        core.set_key(k);
+        let ns = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map(|d| d.as_nanos() as u64)
+            .unwrap_or(0);
+        core.set_seq_base(ns);
+    }
+    let mut rx = RecvBatch::new(BATCH);
+    let mut tx = SendBatch::new(BATCH);
+    // Exact moments, quantiles from a bounded sample: memory stays flat on long runs.
+    let mut handling = Reservoir::default();
+    let mut wake = Reservoir::default();
+    let mut send_errors = 0u64;
+    let mut recv_errors = 0u64;
+    let mut group: Vec<Instant> = Vec::with_capacity(SEND_EVERY);
+    // The core's timers (a scan over the sessions) are looked at once per MAX_WAIT.
+    let mut next_timer_check = 0.0;
+    while !stop.load(Ordering::Relaxed) {
+        let n = match rx.recv_wait(fd) {
+            Ok(n) => n,
+            Err(e) => {
+                if !matches!(
+                    e.kind(),
+                    io::ErrorKind::WouldBlock
+                        | io::ErrorKind::TimedOut
+                        | io::ErrorKind::Interrupted
+                ) {
+                    // ICMP errors reported on the socket and the like: skipped.
+                    recv_errors += 1;
+                }
+                0
+            }
+        };
+        let rt_now = if n > 0 { mmsg::realtime_ns() } else { 0 };
+        for j in 0..n {
+            group.push(Instant::now());
+            let d = rx.get(j);
+            if let Some(age) = mmsg::stamp_age(d.stamp_ns, rt_now) {
+                wake.push(age);
+            }
+            match d.from {
+                Some(from) => core.handle_datagram(clock.now(), from, d.bytes),
+                None => recv_errors += 1,
+            }
+            while let Some((to, pkt)) = core.poll_transmit() {
+                if tx.is_full() {
+                    send_errors += flush(fd, &mut tx);
+                }
+                if !tx.push(&pkt, to) {
+                    send_errors += 1;
+                }
+            }
+            if let Some(d) = core.last_decision() {
+                tracing::trace!(
+                    plant = d.plant_id,
+                    seq = d.sample_seq,
+                    tau_hat = d.tau_hat,
+                    v = d.cmd.v,
+                    omega = d.cmd.omega,
+                    "decision"
+                );
+            }
+            if group.len() == SEND_EVERY || j + 1 == n {
+                send_errors += flush(fd, &mut tx);
+                let sent = Instant::now();
+                for t_in in group.drain(..) {
+                    handling.push((sent - t_in).as_secs_f64());
+                }
+            }
+        }
+        let now = clock.now();
+        if now >= next_timer_check {
+            next_timer_check = now + MAX_WAIT.as_secs_f64();
+            if core.poll_timeout().is_some_and(|d| d <= now) {
+                core.handle_timeout(now);
+            }
+        }
+    }
+    Ok(ControllerReport {
+        counters: core.counters().clone(),
+        sessions_at_end: core.sessions(),
+        handling: handling.summary(),
+        wake: wake.summary(),
+        send_errors,
+        recv_errors,
+        realtime,
+    })
+}
+
+/// Send everything queued in `tx`, waiting (bounded) for room in the socket's buffer.
+/// Returns the number of datagrams that could not be sent.
+fn flush(fd: RawFd, tx: &mut SendBatch) -> u64 {
     let mut errors = 0;
     while tx.pending() > 0 {
-        match socket.try_io(Interest::WRITABLE, || tx.send(fd)) {
+        match tx.send(fd) {
             Ok(_) => {}
-            Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => {
-                if socket.writable().await.is_err() {
+            Err(e) if e.kind() == io::ErrorKind::WouldBlock => {
+                if !mmsg::wait_writable(fd, SEND_WAIT_MS) {
                     errors += tx.pending() as u64;
                     *tx = SendBatch::new(BATCH);
                 }
@@ -65,101 +243,104 @@ async fn flush(socket: &UdpSocket, tx: &mut SendBatch) -> u64 {
     errors
 }
 
-/// Serve until `shutdown` resolves.
-pub async fn run(
-    socket: UdpSocket,
-    cfg: ControllerConfig,
-    shutdown: impl Future<Output = ()>,
-) -> anyhow::Result<ControllerReport> {
-    run_with_key(socket, cfg, None, shutdown).await
-}
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use common::controller_core::TrackerKind;
+    use common::geom::{Command, Pose};
+    use common::gsm::GsmConfig;
+    use common::path::Path;
+    use common::tracker::QcParams;
+    use common::ugv::UgvParams;
+    use common::wire::{self, Header, Packet, SensorPacket};
 
-/// [`run`], authenticating every packet with `key` when given (replies of new sessions are
-/// then numbered from the wall-clock time in ns, so a restarted controller's replies pass
-/// the plants' replay windows).
-pub async fn run_with_key(
-    socket: UdpSocket,
-    cfg: ControllerConfig,
-    key: Option<std::sync::Arc<common::auth::Key>>,
-    shutdown: impl Future<Output = ()>,
-) -> anyhow::Result<ControllerReport> {
-    shell::mmsg::set_rcvbuf(socket.as_raw_fd(), RCVBUF_BYTES);
-    let clock = Clock::start();
-    let mut core: ControllerCore<SocketAddr> = ControllerCore::new(cfg);
-    if let Some(k) = key {
-        core.set_key(k);
-        let ns = std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map(|d| d.as_nanos() as u64)
-            .unwrap_or(0);
-        core.set_seq_base(ns);
-    }
-    tokio::pin!(shutdown);
-    let fd = socket.as_raw_fd();
-    let mut rx = RecvBatch::new(BATCH);
-    let mut tx = SendBatch::new(BATCH);
-    // Exact moments, quantiles from a bounded sample: memory stays flat on long runs.
-    let mut timings = common::reservoir::Reservoir::default();
-    let mut send_errors = 0u64;
-    let mut recv_errors = 0u64;
-    loop {
-        let deadline = core.poll_timeout().unwrap_or(clock.now() + 3600.0);
-        tokio::select! {
-            biased;
-            _ = &mut shutdown => break,
-            r = socket.readable() => {
-                if r.is_err() {
-                    recv_errors += 1;
-                    continue;
-                }
-                let n = match socket.try_io(Interest::READABLE, || rx.recv(fd)) {
-                    Ok(n) => n,
-                    Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => continue,
-                    // ICMP errors reported on the socket and the like: skipped.
-                    Err(_) => {
-                        recv_errors += 1;
-                        continue;
-                    }
-                };
-                let mut group: Vec<std::time::Instant> = Vec::with_capacity(SEND_EVERY);
-                for j in 0..n {
-                    group.push(std::time::Instant::now());
-                    let d = rx.get(j);
-                    match d.from {
-                        Some(from) => core.handle_datagram(clock.now(), from, d.bytes),
-                        None => recv_errors += 1,
-                    }
-                    while let Some((to, pkt)) = core.poll_transmit() {
-                        if tx.is_full() {
-                            send_errors += flush(&socket, &mut tx).await;
-                        }
-                        if !tx.push(&pkt, to) {
-                            send_errors += 1;
-                        }
-                    }
-                    if let Some(d) = core.last_decision() {
-                        tracing::trace!(plant = d.plant_id, seq = d.sample_seq, tau_hat = d.tau_hat,
-                            v = d.cmd.v, omega = d.cmd.omega, "decision");
-                    }
-                    if group.len() == SEND_EVERY || j + 1 == n {
-                        send_errors += flush(&socket, &mut tx).await;
-                        let sent = std::time::Instant::now();
-                        for t_in in group.drain(..) {
-                            timings.push((sent - t_in).as_secs_f64());
-                        }
-                    }
-                }
-            }
-            _ = tokio::time::sleep_until(clock.instant_at(deadline).into()) => {
-                core.handle_timeout(clock.now());
-            }
+    fn config() -> ControllerConfig {
+        let p = UgvParams::ana2();
+        ControllerConfig {
+            path: Arc::new(Path::builtin("turn90").unwrap()),
+            tracker: TrackerKind::Qc(QcParams::chapter5()),
+            gsm: GsmConfig::preset("gsm").unwrap(),
+            wheel_radius: p.r,
+            half_track: p.b1,
+            goal_radius: 0.05,
+            max_sessions: 4,
+            session_idle: 30.0,
         }
     }
-    Ok(ControllerReport {
-        counters: core.counters().clone(),
-        sessions_at_end: core.sessions(),
-        handling: timings.summary(),
-        send_errors,
-        recv_errors,
-    })
+
+    fn sensor(seq: u64) -> Vec<u8> {
+        let mut b = Vec::new();
+        wire::encode(
+            &Packet::Sensor(SensorPacket {
+                header: Header {
+                    plant_id: 7,
+                    epoch: 1,
+                    seq,
+                    send_time_ns: seq,
+                },
+                sample_seq: seq,
+                sample_time_ns: seq,
+                pose: Pose::new(0.0, 0.0, 0.0),
+                applied_sample_seq: 0,
+                applied: Command::STOP,
+                wheel_speeds: [0.0, 0.0],
+                rtt_sample_seq: 0,
+                last_rtt_s: 0.0,
+            }),
+            &mut b,
+        );
+        b
+    }
+
+    /// The I/O thread answers samples, counts garbage, measures its wake-up from the
+    /// kernel's stamps, and stops when the caller's shutdown resolves.
+    #[test]
+    fn serves_counts_and_stops_on_shutdown() {
+        let rt = tokio::runtime::Builder::new_current_thread()
+            .enable_all()
+            .build()
+            .unwrap();
+        let report = rt.block_on(async {
+            let socket = tokio::net::UdpSocket::bind("127.0.0.1:0").await.unwrap();
+            let addr = socket.local_addr().unwrap();
+            let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
+            let server = tokio::spawn(run(socket, config(), async {
+                let _ = stop_rx.await;
+            }));
+            // The client blocks, so it runs off the runtime that polls the server.
+            tokio::task::spawn_blocking(move || {
+                let client = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+                client
+                    .set_read_timeout(Some(Duration::from_secs(5)))
+                    .unwrap();
+                client.send_to(b"not a packet", addr).unwrap();
+                let mut buf = [0u8; 512];
+                for seq in 1..=3 {
+                    client.send_to(&sensor(seq), addr).unwrap();
+                    let n = client.recv(&mut buf).expect("a reply to every sample");
+                    match wire::decode(&buf[..n]) {
+                        Ok(Packet::Control(c)) => assert_eq!(c.echo_sample_seq, seq),
+                        other => panic!("expected a control packet, got {other:?}"),
+                    }
+                }
+            })
+            .await
+            .unwrap();
+            stop_tx.send(()).unwrap();
+            server.await.unwrap().unwrap()
+        });
+        assert_eq!(report.counters.received, 4);
+        assert_eq!(report.counters.replies, 3);
+        assert_eq!(report.counters.drops.total(), 1);
+        assert_eq!(
+            report.handling.count, 4,
+            "every datagram the core took is timed"
+        );
+        assert_eq!(
+            report.wake.count, 4,
+            "every datagram carried a kernel stamp"
+        );
+        assert!(report.wake.min >= 0.0);
+        assert!(!report.realtime);
+    }
 }

@@ -35,6 +35,13 @@ struct Cli {
     /// (`/dev/cpu_dma_latency` at 0 µs; see docs/PERFORMANCE.md).
     #[arg(long)]
     no_pm_qos: bool,
+    /// Ask for `SCHED_FIFO` for the I/O thread (priority 5, below the proxy's datapath;
+    /// without permission it logs one line and goes on). Off by default: measured here, it
+    /// spares a datagram the wait behind an ordinary process's time slice, but an
+    /// overloaded real-time controller starves the other processes on the machine
+    /// (docs/PERFORMANCE.md).
+    #[arg(long)]
+    realtime: bool,
 }
 
 fn main() -> ExitCode {
@@ -89,7 +96,11 @@ fn real_main(cli: Cli) -> anyhow::Result<()> {
         std::io::stdout().flush()?;
         tracing::info!(%local, path = cfg.path.name(), middleware = %cli.opts.middleware,
             gain_table = %cli.opts.gain_table, "controller started");
-        controller::run_with_key(socket, cfg, key, shutdown).await
+        let opts = controller::ServeOptions {
+            key,
+            realtime: cli.realtime,
+        };
+        controller::run_with(socket, cfg, opts, shutdown).await
     })?;
     tracing::info!(
         received = report.counters.received,

@@ -8,8 +8,8 @@
 //! * [`datapath`]: the one thread that receives, schedules and releases every datagram
 //!   (epoll + timerfd, `recvmmsg` / `sendmmsg`; sleep, then spin to the exact instant).
 //! * [`core`]: the per-datagram decisions and counters of the datapath, no I/O.
-//! * [`epoll`], [`sched`]: the Linux primitives it uses (batched UDP I/O is
-//!   [`shell::mmsg`], shared with the controller and the plant fleet).
+//! * [`epoll`]: the Linux primitives it uses (batched UDP I/O is [`shell::mmsg`] and
+//!   real-time scheduling [`shell::sched`], shared with the controller and the plant fleet).
 //! * [`impair_args`]: the impairment flags (`--loss`, `--gilbert`, ...).
 //! * [`flows`]: the bounded NAT-like flow table (one upstream socket per client).
 //! * [`record`]: the `--record` CSV of applied delays.
@@ -29,7 +29,6 @@ pub mod impair_args;
 pub mod proxy;
 pub mod record;
 pub mod report;
-pub mod sched;
 
 pub use config::{read_rtt_file, ProxyConfig, ProxyError};
 pub use proxy::{prepare, run, run_prepared, Prepared};

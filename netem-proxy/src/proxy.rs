@@ -15,7 +15,7 @@ use crate::core::Core;
 use crate::datapath::Datapath;
 use crate::record::Recorder;
 use crate::report::ProxyReport;
-use crate::sched;
+use shell::sched;
 
 /// A validated configuration with its RTT model built and record file open.
 pub struct Prepared {
@@ -95,7 +95,7 @@ pub async fn run_prepared(
         .name("netem-datapath".into())
         .spawn(move || {
             sched::tight_timer_slack();
-            let rt = realtime && sched::try_set_realtime(sched::REALTIME_PRIORITY);
+            let rt = realtime && sched::try_set_realtime(sched::PROXY_PRIORITY);
             if realtime && !rt {
                 tracing::info!("datapath thread: SCHED_FIFO refused; running at normal priority");
             }

@@ -69,6 +69,9 @@ pub struct FleetSummary {
     pub rtt: Summary,
     pub tick_late_p99_s: f64,
     pub cmd_latency_p99_s: f64,
+    /// Sample instant to sensor packet handed to the kernel (see [`crate::PlantTiming`]).
+    pub sample_to_send_p50_s: f64,
+    pub sample_to_send_p99_s: f64,
     pub wall_s: f64,
     pub cpu_s: f64,
     /// Sockets used (N in the one-socket-per-plant mode).
@@ -251,6 +254,7 @@ async fn run_per_plant(
 fn aggregate(f: &FleetRun, outcomes: Vec<Outcome>, extra: DropCounters) -> FleetSummary {
     let mut per_plant = Vec::with_capacity(f.n);
     let (mut late, mut lat, mut rtts) = (Vec::new(), Vec::new(), Vec::new());
+    let mut to_send = Vec::new();
     let mut drops = extra;
     let mut s = FleetSummary {
         plants: f.n,
@@ -264,6 +268,8 @@ fn aggregate(f: &FleetRun, outcomes: Vec<Outcome>, extra: DropCounters) -> Fleet
         rtt: Summary::default(),
         tick_late_p99_s: 0.0,
         cmd_latency_p99_s: 0.0,
+        sample_to_send_p50_s: 0.0,
+        sample_to_send_p99_s: 0.0,
         wall_s: 0.0,
         cpu_s: 0.0,
         sockets: 0,
@@ -283,6 +289,7 @@ fn aggregate(f: &FleetRun, outcomes: Vec<Outcome>, extra: DropCounters) -> Fleet
         }
         late.extend_from_slice(&timing.tick_late);
         lat.extend_from_slice(&timing.cmd_latency);
+        to_send.extend_from_slice(&timing.sample_to_send);
         rtts.extend_from_slice(&timing.rtts);
         per_plant.push(FleetPlant {
             id: f.template.plant_id.wrapping_add(k as u32),
@@ -300,6 +307,9 @@ fn aggregate(f: &FleetRun, outcomes: Vec<Outcome>, extra: DropCounters) -> Fleet
     s.rtt = summarize(&rtts);
     s.tick_late_p99_s = summarize(&late).p99;
     s.cmd_latency_p99_s = summarize(&lat).p99;
+    let ts = summarize(&to_send);
+    s.sample_to_send_p50_s = ts.p50;
+    s.sample_to_send_p99_s = ts.p99;
     s.per_plant = per_plant;
     s
 }

@@ -63,11 +63,17 @@ pub struct PlantTiming {
     pub cmd_latency_p50_s: f64,
     pub cmd_latency_p99_s: f64,
     pub cmd_latency_max_s: f64,
+    /// From a sample's instant (the clock reading its pose and RTT start from) to its
+    /// sensor packet handed to the kernel: the plant's own share of every RTT.
+    pub sample_to_send_p50_s: f64,
+    pub sample_to_send_p99_s: f64,
     /// Raw tick lateness samples, for the caller's own statistics (not serialised).
     #[serde(skip)]
     pub tick_late: Vec<f64>,
     #[serde(skip)]
     pub cmd_latency: Vec<f64>,
+    #[serde(skip)]
+    pub sample_to_send: Vec<f64>,
     /// Every RTT the plant measured, in order (not serialised).
     #[serde(skip)]
     pub rtts: Vec<f64>,
@@ -85,6 +91,9 @@ impl PlantTiming {
         self.cmd_latency_p50_s = c.p50;
         self.cmd_latency_p99_s = c.p99;
         self.cmd_latency_max_s = c.max;
+        let s = common::stats::summarize(&self.sample_to_send);
+        self.sample_to_send_p50_s = s.p50;
+        self.sample_to_send_p99_s = s.p99;
         self
     }
 }
@@ -160,8 +169,13 @@ pub async fn run_timed(
     let mut next_progress = 0.0;
     let mut send_errors = 0u64;
     core.handle_timeout(clock.now());
+    // The instant of the last tick, until its sample (if any) has been sent.
+    let mut tick_at: Option<f64> = None;
     loop {
         flush(&mut core, &socket, run.controller, &mut send_errors).await;
+        if let Some(t) = tick_at.take() {
+            keep(&mut timing.sample_to_send, clock.now() - t);
+        }
         drain_rows(&mut core, &mut run.csv)?;
         if let Some(every) = run.progress_every {
             let now = clock.now();
@@ -198,7 +212,11 @@ pub async fn run_timed(
                 }
                 let now = clock.now();
                 keep(&mut timing.tick_late, now - deadline);
+                let samples = core.counters().samples;
                 core.handle_timeout(now);
+                if core.counters().samples > samples {
+                    tick_at = Some(now);
+                }
             }
         }
     }

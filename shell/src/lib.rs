@@ -9,6 +9,7 @@ pub mod load;
 pub mod mmsg;
 pub mod options;
 pub mod pm_qos;
+pub mod sched;
 pub mod signal;
 
 pub use clock::Clock;

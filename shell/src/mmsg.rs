@@ -1,7 +1,9 @@
 //! Batched UDP I/O on Linux: many datagrams per system call with `recvmmsg` / `sendmmsg`,
 //! for the processes that move thousands of datagrams a second over one socket (the
 //! controller and the plant fleet). Both calls are non-blocking (`MSG_DONTWAIT`): the
-//! caller waits for readiness its own way (tokio's `readable()`, `poll`).
+//! caller waits for readiness its own way (`epoll`, `poll`), except
+//! [`RecvBatch::recv_wait`], which sleeps in the kernel on a blocking socket (the
+//! controller's I/O thread).
 //!
 //! Buffers are allocated once (fixed slot count and slot size); the kernel's pointers into
 //! them are rebuilt just before each call, so the batches may be moved freely. A datagram
@@ -87,6 +89,18 @@ impl RecvBatch {
     /// One `recvmmsg(MSG_DONTWAIT)`: the number of datagrams now in the batch (>= 1), or
     /// `WouldBlock` when none is waiting.
     pub fn recv(&mut self, fd: RawFd) -> io::Result<usize> {
+        self.recv_flags(fd, libc::MSG_DONTWAIT)
+    }
+
+    /// One `recvmmsg(MSG_WAITFORONE)` on a blocking socket: sleeps in the kernel until a
+    /// datagram arrives (woken directly by it: no `epoll` round), then takes what else is
+    /// queued without waiting. `WouldBlock` when the socket's receive timeout
+    /// (`SO_RCVTIMEO`, [`set_recv_timeout`]) passed first.
+    pub fn recv_wait(&mut self, fd: RawFd) -> io::Result<usize> {
+        self.recv_flags(fd, libc::MSG_WAITFORONE)
+    }
+
+    fn recv_flags(&mut self, fd: RawFd, flags: libc::c_int) -> io::Result<usize> {
         self.n = 0;
         let (cap, slot) = (self.hdrs.len(), self.slot);
         for i in 0..cap {
@@ -111,7 +125,7 @@ impl RecvBatch {
                 fd,
                 self.hdrs.as_mut_ptr(),
                 cap as libc::c_uint,
-                libc::MSG_DONTWAIT,
+                flags,
                 std::ptr::null_mut(),
             )
         };
@@ -433,6 +447,40 @@ pub fn enable_timestamps(fd: RawFd) -> io::Result<()> {
         return Err(io::Error::last_os_error());
     }
     Ok(())
+}
+
+/// Bound how long a blocking receive on `fd` sleeps (`SO_RCVTIMEO`; zero would mean
+/// forever, so it is at least 1 us).
+pub fn set_recv_timeout(fd: RawFd, d: std::time::Duration) -> io::Result<()> {
+    let tv = libc::timeval {
+        tv_sec: d.as_secs() as libc::time_t,
+        tv_usec: (d.subsec_micros() as libc::suseconds_t).max(if d.as_secs() == 0 { 1 } else { 0 }),
+    };
+    // SAFETY: valid descriptor, option value is a timeval of the right size.
+    let rc = unsafe {
+        libc::setsockopt(
+            fd,
+            libc::SOL_SOCKET,
+            libc::SO_RCVTIMEO,
+            (&tv as *const libc::timeval).cast(),
+            size_of::<libc::timeval>() as libc::socklen_t,
+        )
+    };
+    if rc < 0 {
+        return Err(io::Error::last_os_error());
+    }
+    Ok(())
+}
+
+/// Wait until `fd` can take a datagram again, at most `timeout_ms`; false on timeout.
+pub fn wait_writable(fd: RawFd, timeout_ms: i32) -> bool {
+    let mut p = libc::pollfd {
+        fd,
+        events: libc::POLLOUT,
+        revents: 0,
+    };
+    // SAFETY: one valid pollfd that we own.
+    unsafe { libc::poll(&mut p, 1, timeout_ms) > 0 }
 }
 
 /// `CLOCK_REALTIME` now, in nanoseconds.
