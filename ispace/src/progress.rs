@@ -61,7 +61,7 @@ impl Progress {
     /// End the display (newline after a redrawn line).
     pub fn finish(&mut self) {
         if self.tty {
-            eprintln!();
+            let _ = writeln!(std::io::stderr());
         }
     }
 }

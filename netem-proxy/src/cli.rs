@@ -252,7 +252,7 @@ pub fn export_hist(a: &ExportHistArgs) -> Result<(), ProxyError> {
 
 /// Print the one-line error and map it to the exit code.
 fn fail(e: &ProxyError) -> ExitCode {
-    eprintln!("netem-proxy: error: {e}");
+    let _ = writeln!(std::io::stderr(), "netem-proxy: error: {e}");
     ExitCode::from(e.exit_code())
 }
 
@@ -269,7 +269,7 @@ pub fn main_entry() -> ExitCode {
                     if a.out.is_some() {
                         println!("{l}");
                     } else {
-                        eprintln!("{l}");
+                        let _ = writeln!(std::io::stderr(), "{l}");
                     }
                 }
                 ExitCode::SUCCESS
@@ -352,7 +352,7 @@ fn serve(args: &RunArgs) -> Result<(), ProxyError> {
                 ProxyError::Io(format!("cannot write report file '{}': {e}", p.display()))
             })?;
     }
-    eprintln!("{}", report.summary_line());
+    let _ = writeln!(std::io::stderr(), "{}", report.summary_line());
     Ok(())
 }
 

@@ -1,6 +1,7 @@
 //! Tracing setup and the exit-code policy of the binaries.
 
 use std::fmt;
+use std::io::Write;
 use std::process::ExitCode;
 
 /// A configuration or input-file problem: reported as one line, exit code 2.
@@ -38,7 +39,7 @@ pub fn report(program: &str, result: anyhow::Result<()>) -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             let line = format!("{e:#}").replace('\n', " ");
-            eprintln!("{program}: error: {line}");
+            let _ = writeln!(std::io::stderr(), "{program}: error: {line}");
             if e.downcast_ref::<ConfigError>().is_some() {
                 ExitCode::from(2)
             } else {
@@ -77,6 +78,10 @@ fn usage_error(program: &str, e: clap::Error) -> ExitCode {
         .map(str::trim)
         .collect();
     let line = para.join(" ");
-    eprintln!("{program}: error: {}", line.trim_start_matches("error: "));
+    let _ = writeln!(
+        std::io::stderr(),
+        "{program}: error: {}",
+        line.trim_start_matches("error: ")
+    );
     ExitCode::from(2)
 }

@@ -130,7 +130,9 @@ pub(super) fn run_worker(plan: WorkerPlan, stop: Arc<AtomicBool>) -> anyhow::Res
             }
             heap.pop();
             let s = &mut slots[i];
-            let mut local = (t - s.offset).max(0.0);
+            // Each plant's own clock reading: the earlier plants of this round took time,
+            // and its sample instant (where its RTT starts) is when it is taken.
+            let mut local = (now() - s.offset).max(0.0);
             if s.started {
                 if let Some(due) = s.core.poll_timeout() {
                     if s.timing.tick_late.len() < MAX_SAMPLES {
