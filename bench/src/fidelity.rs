@@ -95,7 +95,7 @@ pub fn ks(sample: &[f64], cdf: impl Fn(f64) -> f64) -> f64 {
         .fold(0.0, f64::max)
 }
 
-pub fn run(plants: usize, secs: f64) -> anyhow::Result<Vec<Row>> {
+pub fn run(plants: usize, secs: f64, period: f64) -> anyhow::Result<Vec<Row>> {
     let dir = util::scratch("fidelity")?;
     let mut c = Command::new(util::controller_bin());
     c.args(["--listen", "127.0.0.1:0"]);
@@ -120,7 +120,12 @@ pub fn run(plants: usize, secs: f64) -> anyhow::Result<Vec<Row>> {
             "--bind",
             "127.0.0.1:0",
         ])
-        .args(["--fleet", &plants.to_string(), "--period", "0.001"])
+        .args([
+            "--fleet",
+            &plants.to_string(),
+            "--period",
+            &period.to_string(),
+        ])
         .args([
             "--fleet-stagger-us",
             "1000",

@@ -20,6 +20,8 @@ struct Point {
     resends: u64,
     lost_up: i64,
     lost_down: i64,
+    /// Datagrams the controller took but rejected, by reason (a reply never sent).
+    rejected: String,
     pps: f64,
     holds: bool,
 }
@@ -83,6 +85,10 @@ fn one(
     let lost_up = (samples - c_recv - slack).max(0);
     let lost_down = (c_replies - got - slack).max(0);
     let received = c_recv as f64;
+    let drops = &r["counters"]["drops"];
+    let rejected_n: u64 = drops
+        .as_object()
+        .map_or(0, |m| m.values().filter_map(|v| v.as_u64()).sum());
     Ok(Point {
         n,
         p99,
@@ -90,10 +96,12 @@ fn one(
         resends,
         lost_up,
         lost_down,
+        rejected: drops.to_string(),
         pps: received / secs,
         holds: p99 <= 200e-6
             && lost_up == 0
             && lost_down == 0
+            && rejected_n == 0
             && received / secs >= 0.9 * 100.0 * n as f64,
     })
 }
@@ -119,15 +127,17 @@ pub fn run(sizes: &[usize], secs: f64) -> anyhow::Result<Vec<Row>> {
         rows.push(
             Row::new(
                 &format!("5. fleet N = {n} ({SOCKETS} sockets): controller handling p99"),
-                "<= 200 us, no loss, >= 90 % of 100 N pkt/s",
+                "<= 200 us, no loss or rejection, >= 90 % of 100 N pkt/s",
                 format!(
-                    "{} (p50 {}), {:.0} pkt/s in (of {}), lost up/down {}/{}, {} resends",
+                    "{} (p50 {}), {:.0} pkt/s in (of {}), lost up/down {}/{}, rejected by the \
+                     controller {}, {} resends",
                     us(p.p99),
                     us(p.p50),
                     p.pps,
                     100 * n,
                     p.lost_up,
                     p.lost_down,
+                    p.rejected,
                     p.resends
                 ),
                 base_text.clone(),

@@ -54,6 +54,9 @@ enum Cmd {
         plants: usize,
         #[arg(long, default_value_t = 14.0)]
         secs: f64,
+        /// Sampling period of the fleet's plants (s).
+        #[arg(long, default_value_t = 0.001)]
+        period: f64,
     },
     /// 3. Plant real time (jitter, command-to-effect, CPU).
     PlantRt {
@@ -129,7 +132,7 @@ fn real_main(cli: Cli) -> anyhow::Result<()> {
             let t = std::time::Instant::now();
             rows.extend(floor::run(3.0));
             section("release", release::run(10_000, 1000.0), &mut rows);
-            section("fidelity", fidelity::run(40, 14.0), &mut rows);
+            section("fidelity", fidelity::run(40, 14.0, 0.001), &mut rows);
             section("plant-rt", plant_rt::run(5.0), &mut rows);
             section("sim", sim::run(20, !no_python), &mut rows);
             section("fleet", fleet::run(&[250, 500, 1000, 1500], 5.0), &mut rows);
@@ -142,7 +145,7 @@ fn real_main(cli: Cli) -> anyhow::Result<()> {
             util::ensure_built()?;
             rows.extend(floor::run(0.1));
             rows.extend(release::run(50, 500.0)?);
-            rows.extend(fidelity::run(2, 1.0)?);
+            rows.extend(fidelity::run(2, 1.0, 0.001)?);
             rows.extend(plant_rt::run(0.3)?);
             rows.extend(sim::run(1, false)?);
             rows.extend(fleet::run(&[3], 0.5)?);
@@ -154,9 +157,13 @@ fn real_main(cli: Cli) -> anyhow::Result<()> {
             util::ensure_built()?;
             rows.extend(release::run(n, rate)?)
         }
-        Cmd::Fidelity { plants, secs } => {
+        Cmd::Fidelity {
+            plants,
+            secs,
+            period,
+        } => {
             util::ensure_built()?;
-            rows.extend(fidelity::run(plants, secs)?)
+            rows.extend(fidelity::run(plants, secs, period)?)
         }
         Cmd::PlantRt { secs } => {
             util::ensure_built()?;

@@ -470,12 +470,15 @@ impl PlantCore {
         if sent.time_ns != ctrl.echo_sample_time_ns {
             return self.drop("echo_mismatch");
         }
-        // Apply at the arrival instant.
+        // Apply at the arrival instant, or at the core's clock if that is later (an arrival
+        // instant from a clock conversion may precede it by microseconds): the command
+        // lands there and the RTT ends there, so it is never negative.
+        let landed = now.max(self.t);
         self.ugv.set_command(ctrl.cmd);
         self.applied_sample_seq = ctrl.echo_sample_seq;
-        self.last_applied_at = now;
+        self.last_applied_at = landed;
         self.counters.commands_applied += 1;
-        let rtt = now - sent.t;
+        let rtt = landed - sent.t;
         self.record_rtt(sent.sample_seq, rtt);
         if self.outstanding.map(|o| o.sample_seq) == Some(sent.sample_seq) {
             self.outstanding = None;
@@ -710,6 +713,34 @@ mod tests {
         assert_eq!(s2.applied_sample_seq, 1);
         assert_eq!(s2.rtt_sample_seq, 1);
         assert!((s2.last_rtt_s - 0.043).abs() < 1e-12);
+    }
+
+    /// An arrival instant before the core's clock (a clock conversion a few microseconds
+    /// off, or a late reading of a batch's stamps) lands the command at the core's clock:
+    /// the RTT is never negative, so the next sample passes the controller's validation.
+    #[test]
+    fn an_arrival_before_the_cores_clock_lands_at_it_with_a_non_negative_rtt() {
+        let mut p = plant();
+        p.handle_timeout(0.0);
+        p.poll_transmit().unwrap();
+        // Unanswered: the resend at 1.2 s is the sample the reply answers.
+        p.handle_timeout(1.2);
+        let s1 = sensor(&p.poll_transmit().unwrap());
+        let t_sample = p.time();
+        assert_eq!(t_sample, 1.2);
+        assert!(p.handle_datagram(t_sample - 300e-6, &reply(&s1, 0.2)));
+        assert_eq!(p.time(), t_sample);
+        let next = p.poll_timeout().unwrap();
+        p.handle_timeout(next);
+        let s2 = sensor(&p.poll_transmit().unwrap());
+        assert_eq!(s2.rtt_sample_seq, s1.sample_seq);
+        assert_eq!(s2.last_rtt_s, 0.0);
+        assert!(crate::wire::decode(&{
+            let mut b = Vec::new();
+            wire::encode(&Packet::Sensor(s2), &mut b);
+            b
+        })
+        .is_ok());
     }
 
     #[test]

@@ -167,11 +167,10 @@ fn serve(
                 0
             }
         };
-        let rt_now = if n > 0 { mmsg::realtime_ns() } else { 0 };
         for j in 0..n {
             group.push(Instant::now());
             let d = rx.get(j);
-            if let Some(age) = mmsg::stamp_age(d.stamp_ns, rt_now) {
+            if let Some(age) = mmsg::stamp_age(d.stamp_ns, mmsg::realtime_ns()) {
                 wake.push(age);
             }
             match d.from {

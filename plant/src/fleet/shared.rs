@@ -176,7 +176,12 @@ pub(super) fn run_worker(plan: WorkerPlan, stop: Arc<AtomicBool>) -> anyhow::Res
         loop {
             match rx.recv(fd) {
                 Ok(n) => {
+                    // One instant on both clocks for the whole batch: each datagram's age
+                    // is measured from it (an age read later, after the batch's earlier
+                    // datagrams were handled, put arrivals too early, before their
+                    // samples were even taken: negative RTTs the controller rejected).
                     let t = now();
+                    let rt = shell::mmsg::realtime_ns();
                     for j in 0..n {
                         let r = rx.get(j);
                         let Some(i) = slot_of(r.bytes, base_id, workers, worker, total) else {
@@ -189,7 +194,7 @@ pub(super) fn run_worker(plan: WorkerPlan, stop: Arc<AtomicBool>) -> anyhow::Res
                             continue;
                         }
                         // At the kernel's arrival instant, as the single plant does.
-                        let age = crate::stamped::age(r.stamp_ns);
+                        let age = shell::mmsg::stamp_age(r.stamp_ns, rt);
                         if s.core
                             .handle_datagram(t - s.offset - age.unwrap_or(0.0), r.bytes)
                         {
