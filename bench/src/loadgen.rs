@@ -8,7 +8,9 @@
 use crate::util::{self, us, Row};
 use common::geom::{Command as Cmd, Pose};
 use common::wire::{self, Header, Packet, SensorPacket};
+use shell::mmsg::{RecvBatch, SendBatch};
 use std::net::UdpSocket;
+use std::os::fd::AsRawFd;
 use std::process::Command;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
@@ -45,16 +47,23 @@ pub fn drive(to: std::net::SocketAddr, n: usize, t: f64, secs: f64) -> anyhow::R
             std::thread::spawn(move || {
                 let mut rtts = Vec::new();
                 let mut got = 0u64;
-                let mut rbuf = [0u8; 2048];
+                // Blocking recvmmsg: one wake-up takes every reply already queued.
+                let mut rb = RecvBatch::new(64);
                 while !stop.load(Ordering::Relaxed) {
-                    let Ok(len) = s.recv(&mut rbuf) else { continue };
-                    if let Ok(Packet::Control(c)) = wire::decode(&rbuf[..len]) {
+                    let Ok(n) = rb.recv_wait(s.as_raw_fd()) else {
+                        continue;
+                    };
+                    let now = start.elapsed().as_secs_f64();
+                    for d in rb.iter().take(n) {
+                        let Ok(Packet::Control(c)) = wire::decode(d.bytes) else {
+                            continue;
+                        };
                         if let Some(a) = answered.get(c.header.plant_id as usize) {
                             if a.fetch_max(c.echo_sample_seq, Ordering::AcqRel) < c.echo_sample_seq
                             {
                                 got += 1;
                                 let sent = c.echo_sample_time_ns as f64 * 1e-9;
-                                rtts.push(start.elapsed().as_secs_f64() - sent);
+                                rtts.push(now - sent);
                             }
                         }
                     }
@@ -63,6 +72,7 @@ pub fn drive(to: std::net::SocketAddr, n: usize, t: f64, secs: f64) -> anyhow::R
             })
         })
         .collect();
+    let mut batches: Vec<SendBatch> = socks.iter().map(|_| SendBatch::new(64)).collect();
     let mut seqs = vec![0u64; n];
     let mut sent = 0u64;
     let mut buf = Vec::with_capacity(wire::MAX_DATAGRAM);
@@ -74,10 +84,11 @@ pub fn drive(to: std::net::SocketAddr, n: usize, t: f64, secs: f64) -> anyhow::R
         if at >= end {
             break;
         }
-        // Send in ~1 ms bursts and sleep between them (a spinning generator would take
-        // the core the controller needs).
+        // Send in ~1 ms bursts, each socket's share with one sendmmsg, and sleep between
+        // them (a spinning generator would take the core the controller needs).
         let now = Instant::now();
         if at > now + Duration::from_millis(1) {
+            sent += flush(&socks, &mut batches);
             std::thread::sleep(at - now);
         }
         let id = (k % n as u64) as usize;
@@ -110,10 +121,13 @@ pub fn drive(to: std::net::SocketAddr, n: usize, t: f64, secs: f64) -> anyhow::R
         });
         buf.clear();
         wire::encode(&pkt, &mut buf);
-        if socks[id % socks.len()].send_to(&buf, to).is_ok() {
-            sent += 1;
+        let b = id % socks.len();
+        if batches[b].is_full() {
+            sent += flush(&socks, &mut batches);
         }
+        batches[b].push(&buf, to);
     }
+    sent += flush(&socks, &mut batches);
     std::thread::sleep(Duration::from_millis(100));
     stop.store(true, Ordering::Relaxed);
     let mut load = Load {
@@ -127,6 +141,15 @@ pub fn drive(to: std::net::SocketAddr, n: usize, t: f64, secs: f64) -> anyhow::R
         load.loop_rtt.extend(rtts);
     }
     Ok(load)
+}
+
+/// Send every queued sample; the number the kernel took.
+fn flush(socks: &[Arc<UdpSocket>], batches: &mut [SendBatch]) -> u64 {
+    let mut sent = 0;
+    for (s, b) in socks.iter().zip(batches.iter_mut()) {
+        b.send_all(s.as_raw_fd(), |_, r| sent += r.is_ok() as u64);
+    }
+    sent
 }
 
 pub fn run(sizes: &[usize], secs: f64) -> anyhow::Result<Vec<Row>> {
