@@ -4,34 +4,14 @@
 //! it with `cargo test --release --test reliability_bounds -- --ignored --nocapture`;
 //! `SOAK_SECS` changes its length).
 
-use common::geom::{Command, Pose};
-use common::wire::{self, Header, Packet, SensorPacket};
+use common::fixtures::{encoded, sensor_at_rest};
+use common::wire::Packet;
 use ispace_integration::{controller, proxy, read_json, run_plant, scratch};
 use std::net::{SocketAddr, UdpSocket};
 use std::time::{Duration, Instant};
 
 fn sensor(epoch: u64, seq: u64) -> Vec<u8> {
-    let mut b = Vec::new();
-    wire::encode(
-        &Packet::Sensor(SensorPacket {
-            header: Header {
-                plant_id: 1,
-                epoch,
-                seq,
-                send_time_ns: seq,
-            },
-            sample_seq: seq,
-            sample_time_ns: seq,
-            pose: Pose::new(0.0, 0.0, 0.0),
-            applied_sample_seq: 0,
-            applied: Command::STOP,
-            wheel_speeds: [0.0, 0.0],
-            rtt_sample_seq: 0,
-            last_rtt_s: 0.0,
-        }),
-        &mut b,
-    );
-    b
+    encoded(&Packet::Sensor(sensor_at_rest(1, epoch, seq)))
 }
 
 /// Send one sample from each of `n` fresh sockets at once; which were answered.

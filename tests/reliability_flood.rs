@@ -3,7 +3,7 @@
 //! datagrams, one at each process's port. The run completes, no process crashes, and each
 //! counts what it dropped.
 
-use common::geom::{Command, Pose};
+use common::geom::Command;
 use common::wire::{self, ControlPacket, Header, Packet, SensorPacket};
 use ispace_integration::{controller, free_addr, proxy, read_json, run_plant, scratch};
 use rand::{Rng, SeedableRng};
@@ -25,12 +25,7 @@ fn valid(rng: &mut ChaCha8Rng) -> Vec<u8> {
             header: h,
             sample_seq: rng.gen_range(1..1000),
             sample_time_ns: 1,
-            pose: Pose::new(0.0, 0.0, 0.0),
-            applied_sample_seq: 0,
-            applied: Command::STOP,
-            wheel_speeds: [0.0, 0.0],
-            rtt_sample_seq: 0,
-            last_rtt_s: 0.0,
+            ..common::fixtures::sensor_at_rest(1, 0, 1)
         })
     } else {
         Packet::Control(ControlPacket {

@@ -243,26 +243,16 @@ mod tests {
     /// replays, older epochs and absurd sample jumps; the plant rejects plain commands.
     #[test]
     fn keyed_cores() {
-        use crate::controller_core::{ControllerConfig, ControllerCore, TrackerKind};
-        use crate::gsm::GsmConfig;
+        use crate::controller_core::ControllerCore;
         use crate::path::Path;
         use crate::plant_core::{PlantConfig, PlantCore};
-        use crate::tracker::QcParams;
         use crate::ugv::UgvParams;
         use std::sync::Arc;
 
         let path = Path::builtin("turn90").unwrap();
         let p = UgvParams::ana2();
-        let mut ctrl: ControllerCore<u32> = ControllerCore::new(ControllerConfig {
-            path: Arc::new(path.clone()),
-            tracker: TrackerKind::Qc(QcParams::chapter5()),
-            gsm: GsmConfig::preset("gsm").unwrap(),
-            wheel_radius: p.r,
-            half_track: p.b1,
-            goal_radius: 0.05,
-            max_sessions: 4,
-            session_idle: 30.0,
-        });
+        let mut ctrl: ControllerCore<u32> =
+            ControllerCore::new(crate::fixtures::controller_config("turn90", 4).unwrap());
         let k = Arc::new(key());
         ctrl.set_key(k.clone());
         ctrl.set_seq_base(1000);

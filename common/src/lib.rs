@@ -18,6 +18,7 @@ pub mod auth;
 pub mod controller_core;
 pub mod cost;
 pub mod drops;
+pub mod fixtures;
 pub mod geom;
 pub mod gsm;
 pub mod path;

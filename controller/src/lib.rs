@@ -245,50 +245,11 @@ fn flush(fd: RawFd, tx: &mut SendBatch) -> u64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use common::controller_core::TrackerKind;
-    use common::geom::{Command, Pose};
-    use common::gsm::GsmConfig;
-    use common::path::Path;
-    use common::tracker::QcParams;
-    use common::ugv::UgvParams;
-    use common::wire::{self, Header, Packet, SensorPacket};
-
-    fn config() -> ControllerConfig {
-        let p = UgvParams::ana2();
-        ControllerConfig {
-            path: Arc::new(Path::builtin("turn90").unwrap()),
-            tracker: TrackerKind::Qc(QcParams::chapter5()),
-            gsm: GsmConfig::preset("gsm").unwrap(),
-            wheel_radius: p.r,
-            half_track: p.b1,
-            goal_radius: 0.05,
-            max_sessions: 4,
-            session_idle: 30.0,
-        }
-    }
+    use common::fixtures::{controller_config, encoded, sensor_at_rest};
+    use common::wire::{self, Packet};
 
     fn sensor(seq: u64) -> Vec<u8> {
-        let mut b = Vec::new();
-        wire::encode(
-            &Packet::Sensor(SensorPacket {
-                header: Header {
-                    plant_id: 7,
-                    epoch: 1,
-                    seq,
-                    send_time_ns: seq,
-                },
-                sample_seq: seq,
-                sample_time_ns: seq,
-                pose: Pose::new(0.0, 0.0, 0.0),
-                applied_sample_seq: 0,
-                applied: Command::STOP,
-                wheel_speeds: [0.0, 0.0],
-                rtt_sample_seq: 0,
-                last_rtt_s: 0.0,
-            }),
-            &mut b,
-        );
-        b
+        encoded(&Packet::Sensor(sensor_at_rest(7, 1, seq)))
     }
 
     /// The I/O thread answers samples, counts garbage, measures its wake-up from the
@@ -303,9 +264,13 @@ mod tests {
             let socket = tokio::net::UdpSocket::bind("127.0.0.1:0").await.unwrap();
             let addr = socket.local_addr().unwrap();
             let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
-            let server = tokio::spawn(run(socket, config(), async {
-                let _ = stop_rx.await;
-            }));
+            let server = tokio::spawn(run(
+                socket,
+                controller_config("turn90", 4).unwrap(),
+                async {
+                    let _ = stop_rx.await;
+                },
+            ));
             // The client blocks, so it runs off the runtime that polls the server.
             tokio::task::spawn_blocking(move || {
                 let client = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();

@@ -432,21 +432,7 @@ pub fn from_storage(a: &libc::sockaddr_storage) -> Option<SocketAddr> {
 /// Ask the kernel to stamp every datagram arriving on `fd` (`SO_TIMESTAMPNS`,
 /// `CLOCK_REALTIME`); [`Received::stamp_ns`] then carries it.
 pub fn enable_timestamps(fd: RawFd) -> io::Result<()> {
-    let on: libc::c_int = 1;
-    // SAFETY: valid descriptor, option value is a c_int of the right size.
-    let rc = unsafe {
-        libc::setsockopt(
-            fd,
-            libc::SOL_SOCKET,
-            libc::SO_TIMESTAMPNS,
-            (&on as *const libc::c_int).cast(),
-            size_of::<libc::c_int>() as libc::socklen_t,
-        )
-    };
-    if rc < 0 {
-        return Err(io::Error::last_os_error());
-    }
-    Ok(())
+    set_option(fd, libc::SO_TIMESTAMPNS, &(1 as libc::c_int))
 }
 
 /// Bound how long a blocking receive on `fd` sleeps (`SO_RCVTIMEO`; zero would mean
@@ -456,20 +442,7 @@ pub fn set_recv_timeout(fd: RawFd, d: std::time::Duration) -> io::Result<()> {
         tv_sec: d.as_secs() as libc::time_t,
         tv_usec: (d.subsec_micros() as libc::suseconds_t).max(if d.as_secs() == 0 { 1 } else { 0 }),
     };
-    // SAFETY: valid descriptor, option value is a timeval of the right size.
-    let rc = unsafe {
-        libc::setsockopt(
-            fd,
-            libc::SOL_SOCKET,
-            libc::SO_RCVTIMEO,
-            (&tv as *const libc::timeval).cast(),
-            size_of::<libc::timeval>() as libc::socklen_t,
-        )
-    };
-    if rc < 0 {
-        return Err(io::Error::last_os_error());
-    }
-    Ok(())
+    set_option(fd, libc::SO_RCVTIMEO, &tv)
 }
 
 /// Wait until `fd` can take a datagram again, at most `timeout_ms`; false on timeout.
@@ -514,16 +487,28 @@ pub fn set_rcvbuf(fd: RawFd, bytes: libc::c_int) {
 }
 
 fn set_int_option(fd: RawFd, opt: libc::c_int, value: libc::c_int) {
-    // SAFETY: a c_int option value that outlives the call; a bad descriptor only fails.
-    unsafe {
+    // Best effort: a refused size leaves the kernel's default.
+    let _ = set_option(fd, opt, &value);
+}
+
+/// `setsockopt(SOL_SOCKET, opt)` with the plain-data value `value` (a `c_int`, a
+/// `timeval`).
+fn set_option<T: Copy>(fd: RawFd, opt: libc::c_int, value: &T) -> io::Result<()> {
+    // SAFETY: `value` is plain data of the size given and outlives the call; a bad
+    // descriptor or option only makes the call fail.
+    let rc = unsafe {
         libc::setsockopt(
             fd,
             libc::SOL_SOCKET,
             opt,
-            (&value as *const libc::c_int).cast(),
-            size_of::<libc::c_int>() as libc::socklen_t,
-        );
+            (value as *const T).cast(),
+            size_of::<T>() as libc::socklen_t,
+        )
+    };
+    if rc < 0 {
+        return Err(io::Error::last_os_error());
     }
+    Ok(())
 }
 
 /// The kernel's `SCM_TIMESTAMPNS` arrival stamp (realtime ns) among the control messages of
