@@ -89,15 +89,19 @@ impl ProxyReport {
                 c.dropped.total()
             )
         };
+        // Per direction: with the default uplink split the downlink's delay is 0, so its
+        // "release error" is how long the thread took to forward a datagram it was woken
+        // for, not how precisely a delay was served.
+        let e = |s: &Summary| format!("p50 {:.1} us p99 {:.1} us", s.p50 * 1e6, s.p99 * 1e6);
         format!(
-            "netem-proxy: {} seed {}: up {}; down {}; rtt mean {:.4} s; release error p50 {:.1} us p99 {:.1} us max {:.1} us",
+            "netem-proxy: {} seed {}: up {}; down {}; rtt mean {:.4} s; release error up {}, down {}, max {:.1} us",
             self.rtt_model,
             self.seed,
             d(&self.up),
             d(&self.down),
             self.applied_delay_s.rtt.mean,
-            self.release_error_s.p50 * 1e6,
-            self.release_error_s.p99 * 1e6,
+            e(&self.release_error_up_s),
+            e(&self.release_error_down_s),
             self.release_error_s.max * 1e6
         )
     }
