@@ -125,7 +125,7 @@ fn compare_table_has_every_published_row_and_the_shape_holds() {
         assert!(md.contains(label), "missing row {label}\n{md}");
     }
     let rows = csv(&dir.join("compare.csv"));
-    assert_eq!(rows.len(), 17);
+    assert_eq!(rows.len(), 19);
     let j = |label: &str| -> f64 {
         rows.iter().find(|r| r[1] == label).unwrap()[7]
             .parse()
@@ -140,6 +140,17 @@ fn compare_table_has_every_published_row_and_the_shape_holds() {
         j("iSpace delay, gsm+ (model FP + look-ahead GS)") < j("iSpace delay, GSM (2-D table)")
     );
     assert!(j("delay + 0.35 s, gsm+ (model FP + look-ahead GS)") < j("delay + 0.35 s, GSM"));
+    // Vector Pursuit behind the GSM completes both sets with a bounded cost (seed 1 here:
+    // docs/EXPERIMENTS.md has the 5-seed means).
+    for label in [
+        "iSpace delay, GSM, Vector Pursuit tracker",
+        "delay + 0.35 s, GSM, Vector Pursuit tracker",
+    ] {
+        assert!(
+            j(label).is_finite() && j(label) < j("iSpace delay, no GSM"),
+            "{label}"
+        );
+    }
     for r in &rows {
         let svg = std::fs::read_to_string(dir.join(&r[14])).unwrap();
         assert_eq!(

@@ -1,6 +1,7 @@
 //! `ispace lab compare`: Chapter V in one table. Set A (no delay; iSpace delay without and
 //! with the 2-D GSM), Set A + 0.35 s, Set B (1-D tables, kappa fixed), Set C (1-D tables,
-//! tau fixed), and the improved middleware `gsm+` on Set A and A + 0.35 s, each beside the
+//! tau fixed), and the improved middleware `gsm+` and the Vector Pursuit tracker (with the
+//! GSM) on Set A and A + 0.35 s, each beside the
 //! dissertation's values (spec section 7). Every row is the mean over `--seeds` seeds of
 //! the delay model; the figures and trajectory CSVs are of the first seed.
 
@@ -67,6 +68,12 @@ pub const ROWS: &[Row] = &[
         published: None,
     },
     Row {
+        set: "A",
+        label: "iSpace delay, GSM, Vector Pursuit tracker",
+        args: &["--middleware", "gsm", "--tracker", "vp"],
+        published: None,
+    },
+    Row {
         set: "A+0.35",
         label: "delay + 0.35 s, no GSM",
         args: &["--middleware", "none", "--extra-delay", "0.35"],
@@ -107,6 +114,19 @@ pub const ROWS: &[Row] = &[
         set: "A+0.35",
         label: "delay + 0.35 s, gsm+ (model FP + look-ahead GS)",
         args: &["--middleware", "gsm+", "--extra-delay", "0.35"],
+        published: None,
+    },
+    Row {
+        set: "A+0.35",
+        label: "delay + 0.35 s, GSM, Vector Pursuit tracker",
+        args: &[
+            "--middleware",
+            "gsm",
+            "--tracker",
+            "vp",
+            "--extra-delay",
+            "0.35",
+        ],
         published: None,
     },
     Row {
