@@ -109,6 +109,23 @@ fn pp_drives_every_builtin_to_its_goal() {
 }
 
 #[test]
+fn vp_drives_every_builtin_to_its_goal() {
+    for name in crate::path::builtin_names() {
+        let path = Path::builtin(name).unwrap();
+        let mut tr = VectorPursuit::new(VpParams {
+            d0: 0.15,
+            speed: 0.2,
+            k: VpParams::DEFAULT_K,
+        });
+        let run = drive(&mut tr, &path, path.start_pose(), 120.0);
+        println!("VP {name}: {run:?}");
+        assert!(run.reached, "{name}: {run:?}");
+        assert!(run.max_dist < 0.05, "{name}: {run:?}");
+        assert!(run.refs_monotone, "{name}");
+    }
+}
+
+#[test]
 fn qc_converges_to_a_straight_path_from_an_offset_start() {
     let path = straight(4.0);
     for &(y0, phi0) in &[(0.15, 0.0), (-0.2, 0.3), (0.1, -0.5)] {
