@@ -286,10 +286,13 @@ fn ispace_attempt(attempt: usize) -> Result<(), String> {
     let _ = std::fs::remove_file(&record);
 
     // Timing quality: may be spoiled by host preemption on a shared machine. This VM's
-    // stalls put 10-16 % of round trips more than 5 ms late even when idle, so the test asks
-    // for a majority on time; precision itself is measured by `bench release`.
+    // stalls put 10-16 % of round trips more than 5 ms late even when idle, and 34-40 % in
+    // its worst minutes (CI at 835257a: 198, 185 and 180 of 300 on time, uplink release p50
+    // 0.9-1.9 us, p99 97-147 ms), so the test asks for a majority on time; a proxy late by
+    // more than 5 ms on most datagrams still fails. Precision itself is measured by `bench
+    // release`.
     let mut problems = Vec::new();
-    if clean.len() * 100 < N * 75 {
+    if clean.len() * 2 <= N {
         problems.push(format!(
             "only {} of {N} within {SLACK} s of schedule",
             clean.len()
@@ -316,7 +319,7 @@ fn ispace_attempt(attempt: usize) -> Result<(), String> {
 
 #[test]
 fn builtin_ispace_rtts_follow_the_histogram() {
-    // Hard checks run in every attempt; the timing-quality checks (>= 75 % of round trips
+    // Hard checks run in every attempt; the timing-quality checks (a majority of round trips
     // within 5 ms of schedule, mean RTT within 2 ms of 0.2369 s, median excess < 2 ms) get three chances
     // because a busy shared host can stall any process for tens of milliseconds.
     let mut errors = Vec::new();
