@@ -126,21 +126,10 @@ impl CostAccumulator {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::geom::Pose;
-    use crate::path::Segment;
-
-    fn line(len: f64) -> Path {
-        Path::from_segments(
-            "l",
-            Pose::new(0.0, 0.0, 0.0),
-            vec![Segment::Line { length: len }],
-        )
-        .unwrap()
-    }
 
     #[test]
     fn parallel_offset_gives_exact_j1() {
-        let path = line(20.0);
+        let path = Path::straight(20.0).unwrap();
         let mut acc = CostAccumulator::new();
         // 0.1 m left of the path, 0.3 m/s, sampled every 10 ms for 10 s.
         for k in 0..=1000 {
@@ -157,7 +146,7 @@ mod tests {
     #[test]
     fn trapezoid_is_exact_for_a_linear_drift() {
         // Distance grows linearly 0 -> 0.2 m over 4 s: J1 = 0.4 m s, any sampling.
-        let path = line(10.0);
+        let path = Path::straight(10.0).unwrap();
         let mut acc = CostAccumulator::new();
         for &t in &[0.0, 0.3, 1.7, 2.0, 3.9, 4.0] {
             acc.handle_position(t, t, 0.05 * t, &path);
@@ -168,7 +157,7 @@ mod tests {
 
     #[test]
     fn bad_samples_are_ignored() {
-        let path = line(10.0);
+        let path = Path::straight(10.0).unwrap();
         let mut acc = CostAccumulator::new();
         acc.handle_position(0.0, 0.0, 0.1, &path);
         acc.handle_position(1.0, 1.0, 0.1, &path);

@@ -185,7 +185,9 @@ fn serve(
                     send_errors += 1;
                 }
             }
-            if let Some(d) = core.last_decision() {
+            // Only when someone listens: nothing per datagram otherwise.
+            let traced = tracing::enabled!(tracing::Level::TRACE);
+            if let Some(d) = traced.then(|| core.last_decision()).flatten() {
                 tracing::trace!(
                     plant = d.plant_id,
                     seq = d.sample_seq,

@@ -11,7 +11,7 @@
 //! 2. drains each readable socket with `recvmmsg` ([`RecvBatch`], up to [`BATCH`] per
 //!    call, at most [`MAX_BATCHES`] calls per socket per iteration) and hands every
 //!    datagram to the [`Core`] (impairments, delay, queue) with its KERNEL arrival instant
-//!    (`SO_TIMESTAMPNS`, see [`arrival`]), so the delay runs from when the datagram reached
+//!    (`SO_TIMESTAMPNS`, see [`shell::clock::arrival`]), so the delay runs from when the datagram reached
 //!    the proxy's socket and the proxy's own wake-up is not added to it; a datagram whose
 //!    delay has already passed is due at once;
 //! 3. after every batch, sends everything due with `sendmmsg` ([`SendBatch::send_all`]),
@@ -25,6 +25,8 @@ use std::net::UdpSocket;
 use std::os::fd::{AsRawFd, RawFd};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
+
+use shell::clock::{arrival, receipt};
 
 use common::rtt::Released;
 
@@ -42,6 +44,35 @@ const LISTEN: u64 = 0;
 const TIMER: u64 = 1;
 const BELL: u64 = 2;
 const FLOW0: u64 = 3;
+
+/// A socket the datapath reads: the listening socket (from clients) or one flow's
+/// upstream socket (from the upstream).
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Source {
+    Listen,
+    Flow(u64),
+}
+
+impl Source {
+    /// Errors that report an earlier send's ICMP reply (or an interrupted call), not a
+    /// failure of this socket.
+    fn passing(self, kind: io::ErrorKind) -> bool {
+        use io::ErrorKind::*;
+        match self {
+            Source::Listen => matches!(kind, ConnectionRefused | ConnectionReset | Interrupted),
+            Source::Flow(_) => matches!(kind, ConnectionRefused | Interrupted),
+        }
+    }
+}
+
+impl std::fmt::Display for Source {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Source::Listen => write!(f, "listening socket"),
+            Source::Flow(id) => write!(f, "flow {id}: upstream"),
+        }
+    }
+}
 
 /// The state owned by the datapath thread.
 pub struct Datapath {
@@ -71,45 +102,6 @@ fn fd_of(listen: RawFd, p: &Packet) -> RawFd {
 /// `net.core.rmem_max`): a burst of clients, or a few ms without the CPU, must not
 /// overflow the default ~208 KiB (about 270 small datagrams).
 pub const LISTEN_RCVBUF: libc::c_int = 8 << 20;
-
-/// The arrival instant (seconds since the core's epoch) of a datagram the kernel stamped
-/// at `stamp_ns` (`CLOCK_REALTIME`), given the receipt instant `t_now` on the monotonic
-/// epoch and `realtime_now_ns` read with it: `t_now - (realtime_now - stamp)`. A missing
-/// stamp, one in the future or one older than 1 s (a realtime clock step) gives `t_now`.
-/// Never before the epoch.
-pub fn arrival(t_now: f64, realtime_now_ns: i128, stamp_ns: Option<i128>) -> f64 {
-    match mmsg::stamp_age(stamp_ns, realtime_now_ns) {
-        Some(age) => (t_now - age).max(0.0),
-        None => t_now,
-    }
-}
-
-/// The receipt instants of a batch just read: (`Instant`, seconds since `epoch`,
-/// `CLOCK_REALTIME` ns), read together. The realtime read is bracketed by two monotonic
-/// reads and retried (up to 4 times) while they are more than 2 us apart: an interrupt
-/// between the two clocks (the loopback's receive softirq, say) would otherwise shift
-/// every arrival of the batch early by its length (measured: 20-50 us, about 1 batch in
-/// 1000 on the 2-core box).
-fn receipt(epoch: Instant) -> (Instant, f64, i128) {
-    let read = || {
-        let a = Instant::now();
-        let rt = mmsg::realtime_ns();
-        let gap = a.elapsed();
-        (gap, a, a + gap / 2, rt)
-    };
-    let mut best = read();
-    for _ in 1..4 {
-        if best.0 < Duration::from_micros(2) {
-            break;
-        }
-        let next = read();
-        if next.0 < best.0 {
-            best = next;
-        }
-    }
-    let (_, a, mid, rt) = best;
-    (a, mid.duration_since(epoch).as_secs_f64(), rt)
-}
 
 impl Datapath {
     /// Set up the epoll set around `listen` (made non-blocking). Returns the datapath and
@@ -154,7 +146,7 @@ impl Datapath {
             self.ep.wait(timeout, &mut ready)?;
             for &tok in &ready {
                 match tok {
-                    LISTEN => self.drain_listen(),
+                    LISTEN => self.drain(Source::Listen),
                     TIMER => {
                         self.timer.ack();
                         self.armed_for = None;
@@ -163,7 +155,7 @@ impl Datapath {
                         let _ = self.ep.delete(self.bell.raw());
                         return Ok(self.core);
                     }
-                    t => self.drain_flow(t - FLOW0),
+                    t => self.drain(Source::Flow(t - FLOW0)),
                 }
             }
             self.release_due();
@@ -199,58 +191,16 @@ impl Datapath {
         Ok(1000)
     }
 
-    fn drain_listen(&mut self) {
-        for _ in 0..MAX_BATCHES {
-            match self.rb.recv(self.listen.as_raw_fd()) {
-                Ok(n) => {
-                    let (now, t_now, rt) = receipt(self.core.epoch);
-                    for d in self.rb.iter() {
-                        let Some(from) = d.from else { continue };
-                        self.core.on_up(
-                            arrival(t_now, rt, d.stamp_ns),
-                            now,
-                            from,
-                            d.bytes,
-                            d.truncated,
-                            &mut self.evicted,
-                            &mut self.created,
-                        );
-                    }
-                    self.register_new();
-                    self.unregister_evicted();
-                    self.release_due();
-                    if n < BATCH {
-                        return;
-                    }
-                }
-                Err(e) if e.kind() == io::ErrorKind::WouldBlock => return,
-                // An ICMP error for an earlier send to a client; keep reading.
-                Err(e)
-                    if matches!(
-                        e.kind(),
-                        io::ErrorKind::ConnectionRefused
-                            | io::ErrorKind::ConnectionReset
-                            | io::ErrorKind::Interrupted
-                    ) =>
-                {
-                    tracing::debug!("listening socket: {e}");
-                }
-                Err(e) => {
-                    tracing::warn!("listening socket recv failed: {e}");
-                    return;
-                }
-            }
-        }
-    }
-
-    fn drain_flow(&mut self, id: u64) {
-        let Some(fd) = self
-            .core
-            .flows
-            .by_id_mut(id)
-            .map(|f| f.upstream.as_raw_fd())
-        else {
-            return;
+    /// Read everything waiting on `src`'s socket (at most [`MAX_BATCHES`] batches) and hand
+    /// each datagram to the core with its kernel arrival instant, releasing what is due
+    /// after every batch.
+    fn drain(&mut self, src: Source) {
+        let fd = match src {
+            Source::Listen => self.listen.as_raw_fd(),
+            Source::Flow(id) => match self.core.flows.by_id_mut(id) {
+                Some(f) => f.upstream.as_raw_fd(),
+                None => return,
+            },
         };
         for _ in 0..MAX_BATCHES {
             match self.rb.recv(fd) {
@@ -258,7 +208,25 @@ impl Datapath {
                     let (now, t_now, rt) = receipt(self.core.epoch);
                     for d in self.rb.iter() {
                         let t = arrival(t_now, rt, d.stamp_ns);
-                        self.core.on_down(t, now, id, d.bytes, d.truncated);
+                        match src {
+                            Source::Listen => {
+                                let Some(from) = d.from else { continue };
+                                self.core.on_up(
+                                    t,
+                                    now,
+                                    from,
+                                    d.bytes,
+                                    d.truncated,
+                                    &mut self.evicted,
+                                    &mut self.created,
+                                );
+                            }
+                            Source::Flow(id) => self.core.on_down(t, now, id, d.bytes, d.truncated),
+                        }
+                    }
+                    if src == Source::Listen {
+                        self.register_new();
+                        self.unregister_evicted();
                     }
                     self.release_due();
                     if n < BATCH {
@@ -266,18 +234,11 @@ impl Datapath {
                     }
                 }
                 Err(e) if e.kind() == io::ErrorKind::WouldBlock => return,
-                // ICMP port unreachable from an earlier uplink datagram: the upstream is
-                // not (yet) listening. Nothing was lost on this socket; keep reading.
-                Err(e)
-                    if matches!(
-                        e.kind(),
-                        io::ErrorKind::ConnectionRefused | io::ErrorKind::Interrupted
-                    ) =>
-                {
-                    tracing::debug!("flow {id}: upstream: {e}");
-                }
+                // An ICMP error for an earlier send through this socket (a client gone; the
+                // upstream not listening yet): nothing was lost here; keep reading.
+                Err(e) if src.passing(e.kind()) => tracing::debug!("{src}: {e}"),
                 Err(e) => {
-                    tracing::warn!("flow {id}: upstream recv failed: {e}");
+                    tracing::warn!("{src}: recv failed: {e}");
                     return;
                 }
             }
@@ -353,24 +314,5 @@ impl Datapath {
         }
         self.due = due;
         self.due.clear();
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::arrival;
-
-    #[test]
-    fn arrival_is_the_kernel_stamp_on_the_monotonic_epoch_when_plausible() {
-        let rt = 1_700_000_000_000_000_000i128;
-        // Stamped 250 us before the receipt at t = 2.0 s.
-        let t = arrival(2.0, rt, Some(rt - 250_000));
-        assert!((t - (2.0 - 250e-6)).abs() < 1e-12, "{t}");
-        // No stamp, a future stamp, one older than 1 s: the receipt time.
-        assert_eq!(arrival(2.0, rt, None), 2.0);
-        assert_eq!(arrival(2.0, rt, Some(rt + 1)), 2.0);
-        assert_eq!(arrival(2.0, rt, Some(rt - 1_000_000_001)), 2.0);
-        // Never before the epoch.
-        assert_eq!(arrival(0.0001, rt, Some(rt - 500_000)), 0.0);
     }
 }

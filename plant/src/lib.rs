@@ -265,15 +265,15 @@ fn on_datagram(
     buf: &[u8],
     timing: &mut PlantTiming,
 ) {
-    let now = clock.now();
+    let (now, rt) = clock.receipt();
     match r {
         Ok((n, from, stamp)) if from == controller => {
             // The command lands at the kernel's arrival instant: the model integrates to it
             // and switches there (never before its own clock), and the RTT ends there, so
             // neither carries this process's wake-up. How long the wake-up took is the
             // command-to-effect latency, kept apart.
-            let age = stamped::age(stamp);
-            if core.handle_datagram(now - age.unwrap_or(0.0), &buf[..n]) {
+            let age = shell::mmsg::stamp_age(stamp, rt);
+            if core.handle_datagram(shell::clock::arrival(now, rt, stamp), &buf[..n]) {
                 if let Some(a) = age {
                     keep(&mut timing.cmd_latency, a);
                 }

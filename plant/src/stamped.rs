@@ -7,17 +7,9 @@ use std::mem::{size_of, zeroed};
 use std::net::SocketAddr;
 use std::os::fd::AsRawFd;
 
-pub use shell::mmsg::realtime_ns;
-
 /// Ask the kernel to timestamp every datagram arriving on `fd`'s socket.
 pub fn enable_timestamps(fd: &impl AsRawFd) -> io::Result<()> {
     shell::mmsg::enable_timestamps(fd.as_raw_fd())
-}
-
-/// How long ago (s) the kernel stamped a datagram, if the stamp is plausible: between 0 and
-/// 1 s old. A stamp outside that (a realtime clock step between the stamp and now) is ignored.
-pub fn age(stamp_ns: Option<i128>) -> Option<f64> {
-    shell::mmsg::stamp_age(stamp_ns, realtime_ns())
 }
 
 /// One non-blocking `recvmsg`: `(length, source, kernel arrival time in realtime ns)`.
@@ -55,6 +47,11 @@ pub fn recv_stamped(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use shell::mmsg::realtime_ns;
+
+    fn age(stamp_ns: Option<i128>) -> Option<f64> {
+        shell::mmsg::stamp_age(stamp_ns, realtime_ns())
+    }
 
     #[test]
     fn an_implausible_stamp_has_no_age() {

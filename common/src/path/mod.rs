@@ -128,6 +128,15 @@ impl Path {
         parse::parse(name, text)
     }
 
+    /// A straight line of `length` m from the origin along +x (named `line`).
+    pub fn straight(length: f64) -> Result<Path, PathError> {
+        Path::from_segments(
+            "line",
+            Pose::new(0.0, 0.0, 0.0),
+            vec![Segment::Line { length }],
+        )
+    }
+
     /// Build a G1 path from a start pose and segments (lengths > 0, finite; see [`limits`]).
     pub fn from_segments(
         name: &str,

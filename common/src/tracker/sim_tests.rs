@@ -2,7 +2,7 @@
 //! command applied directly) driven along local path fixtures and the builtins.
 
 use super::*;
-use crate::path::{Path, Segment};
+use crate::path::Path;
 
 const DT: f64 = 0.01;
 
@@ -59,15 +59,6 @@ fn drive(tracker: &mut dyn Tracker, path: &Path, start: Pose, t_max: f64) -> Run
 
 fn qc() -> QuadraticCurve {
     QuadraticCurve::new(QcParams::chapter5())
-}
-
-fn straight(len: f64) -> Path {
-    Path::from_segments(
-        "line",
-        Pose::new(0.0, 0.0, 0.0),
-        vec![Segment::Line { length: len }],
-    )
-    .unwrap()
 }
 
 /// Measured with `cargo test -p common --lib tracker::sim_tests -- --nocapture`.
@@ -127,7 +118,7 @@ fn vp_drives_every_builtin_to_its_goal() {
 
 #[test]
 fn qc_converges_to_a_straight_path_from_an_offset_start() {
-    let path = straight(4.0);
+    let path = Path::straight(4.0).unwrap();
     for &(y0, phi0) in &[(0.15, 0.0), (-0.2, 0.3), (0.1, -0.5)] {
         let mut tr = qc();
         let mut pose = Pose::new(0.0, y0, phi0);
@@ -158,7 +149,7 @@ fn qc_converges_to_a_straight_path_from_an_offset_start() {
 
 #[test]
 fn a_sign_matches_the_side_of_the_path() {
-    let path = straight(3.0);
+    let path = Path::straight(3.0).unwrap();
     for &y in &[0.05, 0.1, 0.2] {
         let mut left = qc();
         let out = left.compute(Pose::new(0.0, y, 0.0), &path);
@@ -181,7 +172,7 @@ fn a_sign_matches_the_side_of_the_path() {
 
 #[test]
 fn qc_look_ahead_and_reference_geometry() {
-    let path = straight(3.0);
+    let path = Path::straight(3.0).unwrap();
     let mut tr = qc();
     let pose = Pose::new(0.05, 0.1, 0.0);
     let out = tr.compute(pose, &path);
@@ -206,7 +197,7 @@ fn qc_look_ahead_and_reference_geometry() {
 
 #[test]
 fn reference_never_moves_backwards_and_is_held_when_behind() {
-    let path = straight(3.0);
+    let path = Path::straight(3.0).unwrap();
     let mut tr = qc();
     let a = tr.compute(Pose::new(1.0, 0.0, 0.0), &path);
     // Robot 1 m from the previous reference (P(0)): no point at d0 forward, so held at 0.
@@ -227,7 +218,7 @@ fn reference_never_moves_backwards_and_is_held_when_behind() {
 
 #[test]
 fn end_point_is_the_reference_near_the_end() {
-    let path = straight(1.0);
+    let path = Path::straight(1.0).unwrap();
     let mut tr = qc();
     tr.compute(Pose::new(0.0, 0.0, 0.0), &path);
     for i in 1..=8 {
@@ -241,7 +232,7 @@ fn end_point_is_the_reference_near_the_end() {
 #[test]
 fn no_nan_on_or_beside_the_reference_point() {
     // A path shorter than d0: from its end, the reference is the end point = the robot.
-    let path = straight(0.05);
+    let path = Path::straight(0.05).unwrap();
     let mut tr = qc();
     let out = tr.compute(Pose::new(0.05, 0.0, 0.7), &path);
     assert_eq!(out.reference_d, 0.05);
@@ -273,7 +264,7 @@ fn no_nan_on_or_beside_the_reference_point() {
 
 #[test]
 fn pp_curvature_and_speed() {
-    let path = straight(3.0);
+    let path = Path::straight(3.0).unwrap();
     let mut pp = PurePursuit::new(PpParams {
         d0: 0.25,
         speed: 0.3,

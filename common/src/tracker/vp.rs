@@ -157,18 +157,9 @@ mod tests {
         out
     }
 
-    fn line(len: f64) -> Path {
-        Path::from_segments(
-            "line",
-            Pose::new(0.0, 0.0, 0.0),
-            vec![Segment::Line { length: len }],
-        )
-        .unwrap()
-    }
-
     #[test]
     fn straight_line_converges_from_offsets() {
-        let path = line(5.0);
+        let path = Path::straight(5.0).unwrap();
         for &(y0, phi0) in &[(0.15, 0.0), (-0.2, 0.3), (0.1, -0.5)] {
             let mut tr = vp(0.2, VpParams::DEFAULT_K);
             let poses = drive(&mut tr, &path, Pose::new(0.0, y0, phi0), 4000);
@@ -284,7 +275,7 @@ mod tests {
 
     #[test]
     fn bad_input_gives_stop() {
-        let path = line(2.0);
+        let path = Path::straight(2.0).unwrap();
         let mut tr = vp(0.2, 4.0);
         for pose in [
             Pose::new(f64::NAN, 0.0, 0.0),

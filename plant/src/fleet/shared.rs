@@ -180,8 +180,7 @@ pub(super) fn run_worker(plan: WorkerPlan, stop: Arc<AtomicBool>) -> anyhow::Res
                     // is measured from it (an age read later, after the batch's earlier
                     // datagrams were handled, put arrivals too early, before their
                     // samples were even taken: negative RTTs the controller rejected).
-                    let t = now();
-                    let rt = shell::mmsg::realtime_ns();
+                    let (_, t, rt) = shell::clock::receipt(start);
                     for j in 0..n {
                         let r = rx.get(j);
                         let Some(i) = slot_of(r.bytes, base_id, workers, worker, total) else {
@@ -195,9 +194,8 @@ pub(super) fn run_worker(plan: WorkerPlan, stop: Arc<AtomicBool>) -> anyhow::Res
                         }
                         // At the kernel's arrival instant, as the single plant does.
                         let age = shell::mmsg::stamp_age(r.stamp_ns, rt);
-                        if s.core
-                            .handle_datagram(t - s.offset - age.unwrap_or(0.0), r.bytes)
-                        {
+                        let at = shell::clock::arrival(t, rt, r.stamp_ns) - s.offset;
+                        if s.core.handle_datagram(at, r.bytes) {
                             if let Some(a) = age {
                                 if s.timing.cmd_latency.len() < MAX_SAMPLES {
                                     s.timing.cmd_latency.push(a);
