@@ -7,6 +7,11 @@
 //! figures). See `docs/PERFORMANCE.md`.
 
 mod fidelity;
+
+/// Sampling period of the fidelity fleet: the plant's default `T`. (Until 2026-12-13 the
+/// bench ran the fleet at T = 1 ms: 40,000 ticks/s sharing the 2 cores with the loop, and
+/// a higher added latency, docs/PERFORMANCE.md.)
+const FIDELITY_PERIOD: f64 = 0.01;
 mod fleet;
 mod floor;
 mod loadgen;
@@ -54,8 +59,8 @@ enum Cmd {
         plants: usize,
         #[arg(long, default_value_t = 14.0)]
         secs: f64,
-        /// Sampling period of the fleet's plants (s).
-        #[arg(long, default_value_t = 0.001)]
+        /// Sampling period of the fleet's plants (s; the plant's own default, 10 ms).
+        #[arg(long, default_value_t = FIDELITY_PERIOD)]
         period: f64,
     },
     /// 3. Plant real time (jitter, command-to-effect, CPU).
@@ -132,7 +137,11 @@ fn real_main(cli: Cli) -> anyhow::Result<()> {
             let t = std::time::Instant::now();
             rows.extend(floor::run(3.0));
             section("release", release::run(10_000, 1000.0), &mut rows);
-            section("fidelity", fidelity::run(40, 14.0, 0.001), &mut rows);
+            section(
+                "fidelity",
+                fidelity::run(40, 14.0, FIDELITY_PERIOD),
+                &mut rows,
+            );
             section("plant-rt", plant_rt::run(5.0), &mut rows);
             section("sim", sim::run(20, !no_python), &mut rows);
             section("fleet", fleet::run(&[250, 500, 1000, 1500], 5.0), &mut rows);

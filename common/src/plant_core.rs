@@ -8,7 +8,11 @@
 //!    effect at `now`, the physics having been advanced to `now` under the old command);
 //! 2. `handle_timeout(now)` whenever `now >= poll_timeout()`;
 //! 3. after either, drain `poll_transmit()` (sensor packets to send) and `poll_row()`
-//!    (ground-truth trajectory rows); stop when `finished()` is `Some`.
+//!    (ground-truth trajectory rows); stop when `finished()` is `Some`;
+//! 4. optionally, when nothing else is due, `handle_idle()`: it integrates a copy of the
+//!    robot ahead to the next tick, which that tick then adopts instead of integrating, so
+//!    the sample leaves sooner (the same trajectory; a command that lands first discards
+//!    the copy). The virtual-clock simulator does not call it.
 //!
 //! Sampling: ticks at `k T`. At a tick the plant logs its true state and, if the command
 //! answering its last sample has arrived (or none was ever sent), takes a new sample and
@@ -23,7 +27,7 @@ use crate::drops::DropCounters;
 use crate::geom::{Command, Pose};
 use crate::path::Path;
 use crate::reservoir::Reservoir;
-use crate::ugv::{CameraNoise, Ugv, UgvParams};
+use crate::ugv::{CameraNoise, Lookahead, Ugv, UgvParams};
 use crate::wire::{self, Header, Packet, SensorPacket, FLAG_DONE};
 use std::collections::VecDeque;
 
@@ -182,6 +186,8 @@ struct Sent {
 pub struct PlantCore {
     cfg: PlantConfig,
     ugv: Ugv,
+    /// The robot integrated ahead to the next tick ([`PlantCore::handle_idle`]).
+    ahead: Lookahead,
     path: Path,
     noise: Option<CameraNoise>,
     t: f64,
@@ -225,6 +231,7 @@ impl PlantCore {
         Self {
             cfg,
             ugv,
+            ahead: Lookahead::default(),
             path,
             noise,
             t: 0.0,
@@ -322,7 +329,22 @@ impl PlantCore {
         self.rows.pop_front()
     }
 
+    /// Idle work (call order, step 4): integrate a copy of the robot to the next tick.
+    pub fn handle_idle(&mut self) {
+        if self.finished.is_none() {
+            self.ahead.prepare(&self.ugv, self.t, self.next_tick);
+        }
+    }
+
+    fn set_command(&mut self, cmd: Command) {
+        self.ahead.invalidate();
+        self.ugv.set_command(cmd);
+    }
+
     fn advance_to(&mut self, now: f64) {
+        if let Some(at) = self.ahead.adopt(&mut self.ugv, self.t, now) {
+            self.t = at;
+        }
         if now > self.t {
             self.ugv.step(now - self.t);
             self.t = now;
@@ -367,7 +389,7 @@ impl PlantCore {
             return;
         }
         if now - self.last_applied_at > self.cfg.watchdog && self.ugv.command() != Command::STOP {
-            self.ugv.set_command(Command::STOP);
+            self.set_command(Command::STOP);
             self.counters.watchdog_stops += 1;
         }
         match self.outstanding {
@@ -474,7 +496,7 @@ impl PlantCore {
         // instant from a clock conversion may precede it by microseconds): the command
         // lands there and the RTT ends there, so it is never negative.
         let landed = now.max(self.t);
-        self.ugv.set_command(ctrl.cmd);
+        self.set_command(ctrl.cmd);
         self.applied_sample_seq = ctrl.echo_sample_seq;
         self.last_applied_at = landed;
         self.counters.commands_applied += 1;
@@ -527,7 +549,7 @@ impl PlantCore {
     }
 
     fn finish(&mut self, now: f64, reached_goal: bool, why: FinishReason) {
-        self.ugv.set_command(Command::STOP);
+        self.set_command(Command::STOP);
         self.finished = Some(Finish {
             reached_goal,
             t: now,
@@ -691,6 +713,87 @@ mod tests {
         let mut buf = Vec::new();
         wire::encode(&p, &mut buf);
         buf
+    }
+
+    /// Drive a core through 2 s of ticks `late` after their instants, each sample answered
+    /// `rtt` later, calling `handle_idle` after every event when `idle`. Returns the rows.
+    fn drive(idle: bool, late: impl Fn(u64) -> f64, rtt: f64) -> Vec<TrajectoryRow> {
+        let (rows, adopted) = drive_counting(idle, late, rtt);
+        assert_eq!(adopted > 300, idle, "{adopted} ticks adopted the copy");
+        rows
+    }
+
+    fn drive_counting(
+        idle: bool,
+        late: impl Fn(u64) -> f64,
+        rtt: f64,
+    ) -> (Vec<TrajectoryRow>, u64) {
+        let mut p = plant();
+        let mut rows = Vec::new();
+        let mut pending: Option<(f64, SensorPacket)> = None;
+        for _ in 0..400 {
+            let tick = p.poll_timeout().unwrap();
+            let at = tick + late((tick / 0.01).round() as u64);
+            if let Some((t, s)) = pending.take() {
+                if t <= at {
+                    assert!(
+                        p.handle_datagram(t, &reply(&s, 0.1 + 0.05 * (s.sample_seq % 4) as f64))
+                    );
+                    if idle {
+                        p.handle_idle();
+                    }
+                } else {
+                    pending = Some((t, s));
+                }
+            }
+            p.handle_timeout(at);
+            if let Some(b) = p.poll_transmit() {
+                pending = Some((at + rtt, sensor(&b)));
+            }
+            rows.extend(std::iter::from_fn(|| p.poll_row()));
+            if idle {
+                p.handle_idle();
+            }
+        }
+        (rows, p.ahead.adopted())
+    }
+
+    #[test]
+    fn integrating_ahead_while_idle_gives_the_same_trajectory() {
+        // On time: the tick adopts the copy, integrated over the same interval: identical.
+        let on_time = |_| 0.0;
+        let (a, b) = (drive(false, on_time, 0.037), drive(true, on_time, 0.037));
+        // Debug text: bit-for-bit, with the NaN RTT of the rows before the first answer.
+        assert_eq!(format!("{a:?}"), format!("{b:?}"));
+        // Late ticks (as under tokio's timer): the copy covers up to the tick instant and the
+        // rest is integrated at the tick, so only the sub-step tiling differs.
+        let late = |k: u64| 1e-4 * ((k * 7919) % 13) as f64;
+        let (a, b) = (drive(false, late, 0.0231), drive(true, late, 0.0231));
+        assert_eq!(a.len(), b.len());
+        let worst = a
+            .iter()
+            .zip(&b)
+            .map(|(a, b)| (a.pose.x - b.pose.x).hypot(a.pose.y - b.pose.y))
+            .fold(0.0, f64::max);
+        assert!(worst < 1e-9, "largest position difference {worst} m");
+        assert!(a.iter().zip(&b).all(|(a, b)| a.t == b.t && a.cmd == b.cmd));
+    }
+
+    #[test]
+    fn a_command_landing_after_the_copy_was_made_is_not_lost() {
+        let mut p = plant();
+        p.handle_timeout(0.0);
+        let s1 = sensor(&p.poll_transmit().unwrap());
+        p.handle_idle();
+        assert!(p.handle_datagram(0.004, &reply(&s1, 0.3)));
+        p.handle_timeout(0.01);
+        assert_eq!(p.ugv().command(), Command::new(0.3, 0.0));
+        let mut q = plant();
+        q.handle_timeout(0.0);
+        q.poll_transmit().unwrap();
+        assert!(q.handle_datagram(0.004, &reply(&s1, 0.3)));
+        q.handle_timeout(0.01);
+        assert_eq!(p.ugv().state, q.ugv().state);
     }
 
     #[test]

@@ -97,6 +97,11 @@ pub struct RunArgs {
     /// then spins (polling its sockets) to the exact instant.
     #[arg(long, default_value_t = 100)]
     pub spin_us: u64,
+    /// After releasing a datagram upstream, keep polling (spinning) for up to this many
+    /// microseconds for the reply instead of sleeping, so the reply leaves without the
+    /// datapath thread's wake-up (0: off).
+    #[arg(long, default_value_t = 50)]
+    pub linger_us: u64,
     /// Do not ask for SCHED_FIFO priority for the datapath thread.
     #[arg(long)]
     pub no_realtime: bool,
@@ -177,6 +182,7 @@ impl RunArgs {
             max_datagram: self.max_datagram,
             idle_timeout: Duration::from_secs_f64(idle),
             spin_margin: Duration::from_micros(self.spin_us),
+            linger: Duration::from_micros(self.linger_us),
             realtime: !self.no_realtime,
             impair_up: self.impair.for_dir(common::rtt::Dir::Up)?,
             impair_down: self.impair.for_dir(common::rtt::Dir::Down)?,

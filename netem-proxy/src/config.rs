@@ -62,6 +62,9 @@ pub struct ProxyConfig {
     /// The datapath thread stops sleeping this long before a release and spins
     /// (`--spin-us`).
     pub spin_margin: Duration,
+    /// After a release upstream, the datapath thread polls for the reply this long
+    /// instead of sleeping (`--linger-us`; zero: off).
+    pub linger: Duration,
     /// Ask for `SCHED_FIFO` priority for the datapath thread (best effort;
     /// `--no-realtime` turns it off).
     pub realtime: bool,
@@ -73,8 +76,8 @@ pub struct ProxyConfig {
 
 impl ProxyConfig {
     /// Defaults: builtin iSpace RTT, uplink split, seed 1, 1024 flows, queue 4096,
-    /// 2048-byte datagrams, 60 s idle timeout, 100 us spin margin, real-time datapath
-    /// thread.
+    /// 2048-byte datagrams, 60 s idle timeout, 100 us spin margin, 50 us linger for a
+    /// reply, real-time datapath thread.
     pub fn new(upstream: SocketAddr) -> Self {
         Self {
             upstream,
@@ -89,6 +92,7 @@ impl ProxyConfig {
             max_datagram: 2048,
             idle_timeout: Duration::from_secs(60),
             spin_margin: Duration::from_micros(100),
+            linger: Duration::from_micros(50),
             realtime: true,
             impair_up: DirImpairments::default(),
             impair_down: DirImpairments::default(),
@@ -119,6 +123,9 @@ impl ProxyConfig {
         }
         if self.spin_margin > Duration::from_millis(100) {
             return bad("--spin-us must be at most 100000".into());
+        }
+        if self.linger > Duration::from_millis(100) {
+            return bad("--linger-us must be at most 100000".into());
         }
         Ok(())
     }

@@ -267,6 +267,7 @@ impl Core {
             release_error_up_s: self.errors[0].summary(),
             release_error_down_s: self.errors[1].summary(),
             spin_us: cfg.spin_margin.as_micros() as u64,
+            linger_us: cfg.linger.as_micros() as u64,
             realtime: self.realtime,
             pending_discarded: self.impairer.discarded(),
             record_lines: self.recorder.as_ref().map_or(0, |r| r.lines),

@@ -5,9 +5,9 @@
 //! 1. waits in `epoll_wait`: forever-ish (1 s, for idle eviction) when nothing is queued;
 //!    with the timer armed at (next release - spin margin) when the next release is
 //!    further away than the margin; not at all (a poll) when it is within the margin, so
-//!    the thread spins only over the last `--spin-us` before a due release (it does not
-//!    linger after a send waiting for the reply: measured, that spinning real-time
-//!    thread delayed the CFS peers on this 2-core machine, 230 us added instead of 35);
+//!    the thread spins only over the last `--spin-us` before a due release; not at all
+//!    either for `--linger-us` after a release upstream (or until the first reply from
+//!    upstream, if sooner), so that reply is read without the thread's wake-up;
 //! 2. drains each readable socket with `recvmmsg` ([`RecvBatch`], up to [`BATCH`] per
 //!    call, at most [`MAX_BATCHES`] calls per socket per iteration) and hands every
 //!    datagram to the [`Core`] (impairments, delay, queue) with its KERNEL arrival instant
@@ -87,6 +87,9 @@ pub struct Datapath {
     evicted: Vec<Flow>,
     created: Vec<NewFlow>,
     spin: f64,
+    /// `--linger-us` (s), and until when (core time) the thread polls for a reply.
+    linger: f64,
+    linger_until: f64,
     armed_for: Option<f64>,
     last_evict: Instant,
 }
@@ -120,6 +123,7 @@ impl Datapath {
         ep.add(bell.raw(), BELL)?;
         let slot = core.cfg.max_datagram + 1;
         let spin = core.cfg.spin_margin.as_secs_f64();
+        let linger = core.cfg.linger.as_secs_f64();
         let dp = Self {
             core,
             listen,
@@ -132,6 +136,8 @@ impl Datapath {
             evicted: Vec::new(),
             created: Vec::new(),
             spin,
+            linger,
+            linger_until: f64::NEG_INFINITY,
             armed_for: None,
             last_evict: Instant::now(),
         };
@@ -171,6 +177,9 @@ impl Datapath {
 
     /// The `epoll_wait` timeout (ms) for this iteration, arming the timer if needed.
     fn plan_wait(&mut self) -> io::Result<i32> {
+        if self.core.now() < self.linger_until {
+            return Ok(0);
+        }
         let Some(next) = self.core.link.poll_timeout() else {
             self.timer.disarm()?;
             self.armed_for = None;
@@ -227,6 +236,8 @@ impl Datapath {
                     if src == Source::Listen {
                         self.register_new();
                         self.unregister_evicted();
+                    } else if n > 0 {
+                        self.linger_until = f64::NEG_INFINITY;
                     }
                     self.release_due();
                     if n < BATCH {
@@ -310,6 +321,9 @@ impl Datapath {
                 }
                 core.sent(part[k].dir, part[k].at, sent_at, res.is_ok());
             });
+            if self.linger > 0.0 && fd != listen {
+                self.linger_until = sent_at + self.linger;
+            }
             i += run;
         }
         self.due = due;

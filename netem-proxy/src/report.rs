@@ -70,6 +70,9 @@ pub struct ProxyReport {
     pub release_error_down_s: Summary,
     /// Spin margin of the datapath thread (microseconds).
     pub spin_us: u64,
+    /// How long the datapath thread polls for a reply after an upstream release
+    /// (microseconds; `--linger-us`).
+    pub linger_us: u64,
     /// True if the datapath thread got `SCHED_FIFO` priority.
     pub realtime: bool,
     /// Queued downlink shares discarded because a flow had too many unanswered uplinks.

@@ -187,6 +187,9 @@ pub async fn run_timed(
         if core.finished().is_some() {
             break;
         }
+        // While nothing is due: integrate ahead to the next tick, so that tick's sample
+        // leaves without waiting for the integration.
+        core.handle_idle();
         let deadline = core.poll_timeout().unwrap_or(clock.now() + 1.0);
         let at = clock.instant_at(deadline);
         let wake_at = at.checked_sub(spin).unwrap_or(at);

@@ -65,10 +65,12 @@
 
 pub mod dynamics;
 pub mod integrator;
+mod lookahead;
 mod noise;
 mod params;
 pub mod response;
 
+pub use lookahead::Lookahead;
 pub use response::{calibrate_pi, response_time, step_response_time, T63_TARGET};
 
 use crate::geom::{Command, Pose};

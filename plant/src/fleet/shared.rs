@@ -121,6 +121,8 @@ pub(super) fn run_worker(plan: WorkerPlan, stop: Arc<AtomicBool>) -> anyhow::Res
     let mut send_errors = 0u64;
     let mut finished = 0;
     let total = slots.len();
+    // Plants that ticked or received this round: they integrate ahead once it is sent.
+    let mut touched = Vec::with_capacity(total);
     while finished < total && !stop.load(Ordering::Relaxed) {
         // Ticks due.
         let t = now();
@@ -145,6 +147,7 @@ pub(super) fn run_worker(plan: WorkerPlan, stop: Arc<AtomicBool>) -> anyhow::Res
             }
             s.started = true;
             s.core.handle_timeout(local);
+            touched.push(i);
             queue(&mut s.core, controller, &mut tx, fd, &mut send_errors);
             while s.core.poll_row().is_some() {}
             match s.core.poll_timeout() {
@@ -160,6 +163,7 @@ pub(super) fn run_worker(plan: WorkerPlan, stop: Arc<AtomicBool>) -> anyhow::Res
             }
         }
         flush(&mut tx, fd, &mut send_errors);
+        integrate_ahead(&mut slots, &mut touched);
         if finished >= total {
             break;
         }
@@ -187,6 +191,7 @@ pub(super) fn run_worker(plan: WorkerPlan, stop: Arc<AtomicBool>) -> anyhow::Res
                             drops.count("unknown_plant");
                             continue;
                         };
+                        touched.push(i);
                         let s = &mut slots[i];
                         if r.from != Some(controller) {
                             s.core.count_drop("wrong_source");
@@ -223,6 +228,7 @@ pub(super) fn run_worker(plan: WorkerPlan, stop: Arc<AtomicBool>) -> anyhow::Res
             }
         }
         flush(&mut tx, fd, &mut send_errors);
+        integrate_ahead(&mut slots, &mut touched);
     }
     // Stop whatever still runs (the robot ends stopped), then report.
     let t = now();
@@ -277,6 +283,14 @@ fn queue(core: &mut PlantCore, to: SocketAddr, tx: &mut SendBatch, fd: RawFd, er
 }
 
 /// Send everything queued, waiting for the socket when its buffer is full.
+/// Idle work once a round's packets are sent: each plant that ticked or received
+/// integrates ahead to its next tick ([`PlantCore::handle_idle`]).
+fn integrate_ahead(slots: &mut [Slot], touched: &mut Vec<usize>) {
+    for i in touched.drain(..) {
+        slots[i].core.handle_idle();
+    }
+}
+
 fn flush(tx: &mut SendBatch, fd: RawFd, errors: &mut u64) {
     let mut stalls = 0;
     while tx.pending() > 0 {
