@@ -19,14 +19,19 @@ pub fn run(secs: f64) -> Vec<Row> {
         last = now;
     }
     let over_1ms = gaps.iter().filter(|&&g| g > 1e-3).count();
+    // Gaps a loop of ~50 us meets: at this rate per core, a loop crossing both cores has
+    // about 2 x rate x (50 us + the gap) chance of one (the tail of figures 1-3).
+    let over_100us = gaps.iter().filter(|&&g| g > 100e-6).count();
     let max = gaps.iter().cloned().fold(0.0, f64::max);
     let lost: f64 = gaps.iter().sum();
     vec![Row::new(
         "platform floor: spin-loop gaps > 20 us",
         "-",
         format!(
-            "largest {}, {:.1}/s over 1 ms, p99 of gaps {}, {:.2} % of time lost",
+            "largest {}, {:.1}/s over 100 us, {:.1}/s over 1 ms, p99 of gaps {}, {:.2} % of \
+             time lost",
             us(max),
+            over_100us as f64 / secs,
             over_1ms as f64 / secs,
             us(quantile(&gaps, 0.99)),
             100.0 * lost / secs
