@@ -16,7 +16,8 @@ follow the packet and its reply through the kernel and both processes:
   g  proxy sendmmsg                      -> the reply enters loopback toward the plant
 
 The proxy's listening socket is the one it answers plants through: the descriptor of its
-most frequent sendmmsg right after a reply is received. Prints p25 / p50 / p75 / p90 (us).
+most frequent sendmmsg right after a reply is received. Prints p25 / p50 / p75 / p90 / p99
+(us) of every stage, and the stages' medians over the slowest 5 % of loops (the tail).
 """
 import re
 import sys
@@ -95,14 +96,20 @@ def main(path):
         st["b2"].append((ev[js][0] - ev[jw][0]) * 1e6)
         st["b3"].append((t[2] - ev[js][0]) * 1e6)
         st["a..g"].append((t[7] - t[0]) * 1e6)
+
     print(f"{len(st['a'])} loops followed (proxy listening fd {listen})")
-    print("| stage | p25 | p50 | p75 | p90 (us) |")
-    print("|---|---|---|---|---|")
+    total = st["a..g"]
+    if not total:
+        return
+    cut = sorted(total)[int(0.95 * (len(total) - 1))]
+    slow = [i for i, x in enumerate(total) if x >= cut]
+    print("| stage | p25 | p50 | p75 | p90 | p99 | p50 of the slowest 5 % (us) |")
+    print("|---|---|---|---|---|---|---|")
     for k in names:
         v = sorted(st[k])
-        if v:
-            q = lambda p: v[min(len(v) - 1, int(p * len(v)))]
-            print(f"| {k} | {q(0.25):.0f} | {q(0.5):.0f} | {q(0.75):.0f} | {q(0.9):.0f} |")
+        q = lambda p: v[min(len(v) - 1, int(p * len(v)))]
+        w = sorted(st[k][i] for i in slow)
+        print(f"| {k} | {q(0.25):.0f} | {q(0.5):.0f} | {q(0.75):.0f} | {q(0.9):.0f} | {q(0.99):.0f} | {w[len(w) // 2]:.0f} |")
 
 
 if __name__ == "__main__":
