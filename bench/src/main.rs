@@ -7,13 +7,9 @@
 //! figures). See `docs/PERFORMANCE.md`.
 
 mod fidelity;
-
-/// Sampling period of the fidelity fleet: the plant's default `T`. (Until 2026-12-13 the
-/// bench ran the fleet at T = 1 ms: 40,000 ticks/s sharing the 2 cores with the loop, and
-/// a higher added latency, docs/PERFORMANCE.md.)
-const FIDELITY_PERIOD: f64 = 0.01;
 mod fleet;
 mod floor;
+mod gaps;
 mod loadgen;
 mod plant_rt;
 mod release;
@@ -23,6 +19,11 @@ mod util;
 
 use clap::{Parser, Subcommand};
 use util::Row;
+
+/// Sampling period of the fidelity fleet: the plant's default `T`. (Until 2026-12-13 the
+/// bench ran the fleet at T = 1 ms: 40,000 ticks/s sharing the 2 cores with the loop, and
+/// a higher added latency, docs/PERFORMANCE.md.)
+const FIDELITY_PERIOD: f64 = 0.01;
 
 #[derive(Parser)]
 #[command(about = "iSpace runtime benchmarks (issue 5)")]
@@ -45,6 +46,12 @@ enum Cmd {
     Floor {
         #[arg(long, default_value_t = 3.0)]
         secs: f64,
+    },
+    /// The raw ping-pong against the gap between round trips (sleeping and spinning).
+    Gaps {
+        /// Seconds of gaps per point (3-200 round trips each).
+        #[arg(long, default_value_t = 3.0)]
+        budget: f64,
     },
     /// 1. Proxy release accuracy.
     Release {
@@ -103,7 +110,11 @@ enum Cmd {
         count: usize,
     },
     #[command(hide = true, name = "__echo")]
-    Echo,
+    Echo {
+        /// Poll the socket without sleeping.
+        #[arg(long)]
+        spin: bool,
+    },
 }
 
 fn main() -> std::process::ExitCode {
@@ -131,7 +142,8 @@ fn real_main(cli: Cli) -> anyhow::Result<()> {
     let mut rows = Vec::new();
     match cli.cmd {
         Cmd::Receiver { count } => return release::receiver(count),
-        Cmd::Echo => return fidelity::echo(),
+        Cmd::Echo { spin: false } => return fidelity::echo(),
+        Cmd::Echo { spin: true } => return gaps::echo_spinning(),
         Cmd::All { no_python } => {
             util::ensure_built()?;
             let t = std::time::Instant::now();
@@ -155,6 +167,7 @@ fn real_main(cli: Cli) -> anyhow::Result<()> {
             rows.extend(floor::run(0.1));
             rows.extend(release::run(50, 500.0)?);
             rows.extend(fidelity::run(2, 1.0, 0.001)?);
+            rows.extend(gaps::run(0.01)?);
             rows.extend(plant_rt::run(0.3)?);
             rows.extend(sim::run(1, false)?);
             rows.extend(fleet::run(&[3], 0.5)?);
@@ -162,6 +175,7 @@ fn real_main(cli: Cli) -> anyhow::Result<()> {
             rows.extend(throughput::run(0.2, 300_000.0)?);
         }
         Cmd::Floor { secs } => rows.extend(floor::run(secs)),
+        Cmd::Gaps { budget } => rows.extend(gaps::run(budget)?),
         Cmd::Release { n, rate } => {
             util::ensure_built()?;
             rows.extend(release::run(n, rate)?)
