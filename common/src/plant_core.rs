@@ -329,6 +329,16 @@ impl PlantCore {
         self.rows.pop_front()
     }
 
+    /// Whether a tick at `t` (not before [`PlantCore::poll_timeout`]) would send a sample:
+    /// the last one was answered, or its resend timeout has passed by `t`.
+    pub fn samples_at(&self, t: f64) -> bool {
+        self.finished.is_none()
+            && match self.outstanding {
+                None => true,
+                Some(s) => t - s.t >= self.rto(),
+            }
+    }
+
     /// Idle work (call order, step 4): integrate a copy of the robot to the next tick.
     pub fn handle_idle(&mut self) {
         if self.finished.is_none() {
@@ -777,6 +787,20 @@ mod tests {
             .fold(0.0, f64::max);
         assert!(worst < 1e-9, "largest position difference {worst} m");
         assert!(a.iter().zip(&b).all(|(a, b)| a.t == b.t && a.cmd == b.cmd));
+    }
+
+    #[test]
+    fn samples_at_tells_whether_a_tick_would_send() {
+        let mut p = plant();
+        assert!(p.samples_at(0.0), "nothing outstanding");
+        p.handle_timeout(0.0);
+        let s1 = sensor(&p.poll_transmit().unwrap());
+        assert!(!p.samples_at(0.01), "waiting for the answer");
+        assert!(p.samples_at(p.rto()), "the resend timeout has passed");
+        assert!(p.handle_datagram(0.005, &reply(&s1, 0.1)));
+        assert!(p.samples_at(0.01), "answered");
+        p.handle_timeout(0.01);
+        assert!(p.poll_transmit().is_some(), "and the tick did send");
     }
 
     #[test]

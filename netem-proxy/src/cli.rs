@@ -102,6 +102,11 @@ pub struct RunArgs {
     /// datapath thread's wake-up (0: off).
     #[arg(long, default_value_t = 50)]
     pub linger_us: u64,
+    /// Before a release onto a path idle for over 1 ms, wake this many microseconds earlier
+    /// than --spin-us and send one byte through loopback to a private socket, to pull the
+    /// kernel's UDP path back into the caches (0: off; see docs/PROXY.md).
+    #[arg(long, default_value_t = 200)]
+    pub warm_up_us: u64,
     /// Do not ask for SCHED_FIFO priority for the datapath thread.
     #[arg(long)]
     pub no_realtime: bool,
@@ -183,6 +188,7 @@ impl RunArgs {
             idle_timeout: Duration::from_secs_f64(idle),
             spin_margin: Duration::from_micros(self.spin_us),
             linger: Duration::from_micros(self.linger_us),
+            warm_lead: Duration::from_micros(self.warm_up_us),
             realtime: !self.no_realtime,
             impair_up: self.impair.for_dir(common::rtt::Dir::Up)?,
             impair_down: self.impair.for_dir(common::rtt::Dir::Down)?,

@@ -65,6 +65,9 @@ pub struct ProxyConfig {
     /// After a release upstream, the datapath thread polls for the reply this long
     /// instead of sleeping (`--linger-us`; zero: off).
     pub linger: Duration,
+    /// How long before a release onto an idle path the datapath warms the kernel's UDP
+    /// path with a private loopback datagram (`--warm-up-us`; zero: off).
+    pub warm_lead: Duration,
     /// Ask for `SCHED_FIFO` priority for the datapath thread (best effort;
     /// `--no-realtime` turns it off).
     pub realtime: bool,
@@ -77,7 +80,7 @@ pub struct ProxyConfig {
 impl ProxyConfig {
     /// Defaults: builtin iSpace RTT, uplink split, seed 1, 1024 flows, queue 4096,
     /// 2048-byte datagrams, 60 s idle timeout, 100 us spin margin, 50 us linger for a
-    /// reply, real-time datapath thread.
+    /// reply, 200 us warm-up lead, real-time datapath thread.
     pub fn new(upstream: SocketAddr) -> Self {
         Self {
             upstream,
@@ -93,6 +96,7 @@ impl ProxyConfig {
             idle_timeout: Duration::from_secs(60),
             spin_margin: Duration::from_micros(100),
             linger: Duration::from_micros(50),
+            warm_lead: Duration::from_micros(200),
             realtime: true,
             impair_up: DirImpairments::default(),
             impair_down: DirImpairments::default(),
@@ -126,6 +130,9 @@ impl ProxyConfig {
         }
         if self.linger > Duration::from_millis(100) {
             return bad("--linger-us must be at most 100000".into());
+        }
+        if self.warm_lead > Duration::from_millis(100) {
+            return bad("--warm-up-us must be at most 100000".into());
         }
         Ok(())
     }

@@ -63,6 +63,8 @@ pub struct Core {
     errors: [Reservoir; 2],
     /// Set by [`crate::datapath`] when the thread got `SCHED_FIFO`.
     pub realtime: bool,
+    /// Warm-up datagrams the datapath sent through its private socket (`--warm-up-us`).
+    pub warm_ups: u64,
 }
 
 impl Core {
@@ -86,6 +88,7 @@ impl Core {
             rtts: Reservoir::default(),
             errors: [Reservoir::default(), Reservoir::default()],
             realtime: false,
+            warm_ups: 0,
         }
     }
 
@@ -269,6 +272,7 @@ impl Core {
             spin_us: cfg.spin_margin.as_micros() as u64,
             linger_us: cfg.linger.as_micros() as u64,
             realtime: self.realtime,
+            warm_ups: self.warm_ups,
             pending_discarded: self.impairer.discarded(),
             record_lines: self.recorder.as_ref().map_or(0, |r| r.lines),
         }

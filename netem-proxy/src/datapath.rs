@@ -7,7 +7,10 @@
 //!    further away than the margin; not at all (a poll) when it is within the margin, so
 //!    the thread spins only over the last `--spin-us` before a due release; not at all
 //!    either for `--linger-us` after a release upstream (or until the first reply from
-//!    upstream, if sooner), so that reply is read without the thread's wake-up;
+//!    upstream, if sooner), so that reply is read without the thread's wake-up; and
+//!    before a release onto a path idle for over 1 ms it wakes `--warm-up-us` earlier
+//!    still and sends one byte through a private loopback socket ([`PathWarmer`]), so
+//!    the release does not meet a cold kernel path;
 //! 2. drains each readable socket with `recvmmsg` ([`RecvBatch`], up to [`BATCH`] per
 //!    call, at most [`MAX_BATCHES`] calls per socket per iteration) and hands every
 //!    datagram to the [`Core`] (impairments, delay, queue) with its KERNEL arrival instant
@@ -34,11 +37,15 @@ use crate::core::{Core, NewFlow, Packet, Target};
 use crate::epoll::{Epoll, EventFd, TimerFd};
 use crate::flows::Flow;
 use shell::mmsg::{self, RecvBatch, SendBatch};
+use shell::warm::PathWarmer;
 
 /// Datagrams per `recvmmsg` call.
 pub const BATCH: usize = 64;
 /// `recvmmsg` calls per readable socket per loop iteration (fairness between sockets).
 pub const MAX_BATCHES: usize = 8;
+
+/// A path idle for longer than this (s) is warmed before a release (`--warm-up-us`).
+const WARM_IDLE: f64 = 1e-3;
 
 const LISTEN: u64 = 0;
 const TIMER: u64 = 1;
@@ -90,6 +97,12 @@ pub struct Datapath {
     /// `--linger-us` (s), and until when (core time) the thread polls for a reply.
     linger: f64,
     linger_until: f64,
+    /// `--warm-up-us`: the private loopback socket, the lead (s), the release instant last
+    /// warmed for and the instant of the last send (core time).
+    warmer: Option<PathWarmer>,
+    warm_lead: f64,
+    warmed_for: f64,
+    last_sent: f64,
     armed_for: Option<f64>,
     last_evict: Instant,
 }
@@ -124,6 +137,12 @@ impl Datapath {
         let slot = core.cfg.max_datagram + 1;
         let spin = core.cfg.spin_margin.as_secs_f64();
         let linger = core.cfg.linger.as_secs_f64();
+        let warm_lead = core.cfg.warm_lead.as_secs_f64();
+        let warmer = if warm_lead > 0.0 {
+            Some(PathWarmer::new()?)
+        } else {
+            None
+        };
         let dp = Self {
             core,
             listen,
@@ -138,6 +157,10 @@ impl Datapath {
             spin,
             linger,
             linger_until: f64::NEG_INFINITY,
+            warmer,
+            warm_lead,
+            warmed_for: f64::NAN,
+            last_sent: f64::NEG_INFINITY,
             armed_for: None,
             last_evict: Instant::now(),
         };
@@ -159,6 +182,7 @@ impl Datapath {
                     }
                     BELL => {
                         let _ = self.ep.delete(self.bell.raw());
+                        self.core.warm_ups = self.warmer.as_ref().map_or(0, |w| w.sent());
                         return Ok(self.core);
                     }
                     t => self.drain(Source::Flow(t - FLOW0)),
@@ -185,8 +209,18 @@ impl Datapath {
             self.armed_for = None;
             return Ok(1000);
         };
-        let wake = next - self.spin;
         let now = self.core.now();
+        // Onto a path idle for over WARM_IDLE, the thread wakes `warm_lead` earlier, warms
+        // the path once (that send itself meets the cold path) and spins from there.
+        let idle = self.warmer.is_some() && now - self.last_sent > WARM_IDLE;
+        let wake = next - self.spin - if idle { self.warm_lead } else { 0.0 };
+        // Only ahead of the spin window: a datagram already due is sent, not delayed by it.
+        if idle && wake <= now && next - now > self.spin && self.warmed_for != next {
+            if let Some(w) = self.warmer.as_mut() {
+                w.warm();
+            }
+            self.warmed_for = next;
+        }
         if wake <= now {
             return Ok(0);
         }
@@ -314,6 +348,7 @@ impl Datapath {
                 continue;
             }
             let sent_at = self.core.now();
+            self.last_sent = sent_at;
             let core = &mut self.core;
             self.sb.send_all(fd, |k, res| {
                 if let Err(e) = &res {

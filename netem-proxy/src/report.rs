@@ -73,6 +73,8 @@ pub struct ProxyReport {
     /// How long the datapath thread polls for a reply after an upstream release
     /// (microseconds; `--linger-us`).
     pub linger_us: u64,
+    /// Warm-up datagrams sent through the datapath's private socket (`--warm-up-us`).
+    pub warm_ups: u64,
     /// True if the datapath thread got `SCHED_FIFO` priority.
     pub realtime: bool,
     /// Queued downlink shares discarded because a flow had too many unanswered uplinks.

@@ -435,3 +435,52 @@ fn export_netem_table_writes_a_4096_entry_table() {
     assert_eq!(values.len(), 4096);
     let _ = std::fs::remove_file(&out_path);
 }
+
+/// Releases onto an idle path are each warmed once (`--warm-up-us`, on by default), replies
+/// due at once are not; `--warm-up-us 0` sends none. Datagrams 30 ms apart through a 10 ms
+/// uplink delay: every uplink release follows more than 1 ms without a send. (A host stall
+/// that wakes the thread inside its spin window skips one: at least half must be warmed.)
+#[test]
+fn releases_onto_an_idle_path_are_warmed_once_each() {
+    const N: usize = 6;
+    for (args, expected) in [(&[][..], N as u64), (&["--warm-up-us", "0"][..], 0)] {
+        let (echo, stop_echo, echo_h) = echo_server();
+        let report = tmp(&format!("warm{expected}.json"));
+        let echo_s = echo.to_string();
+        let mut all = vec![
+            "--listen",
+            "127.0.0.1:0",
+            "--upstream",
+            &echo_s,
+            "--rtt",
+            "const:0.01",
+            "--report-json",
+            report.to_str().unwrap(),
+        ];
+        all.extend_from_slice(args);
+        let (mut child, proxy, _out) = spawn_proxy(&all);
+        let client = UdpSocket::bind("127.0.0.1:0").unwrap();
+        client
+            .set_read_timeout(Some(Duration::from_secs(2)))
+            .unwrap();
+        let mut buf = [0u8; 64];
+        for i in 0..N {
+            thread::sleep(Duration::from_millis(30));
+            client.send_to(&[i as u8; 16], proxy).unwrap();
+            client.recv(&mut buf).expect("the echo comes back");
+        }
+        sigterm(&child.0);
+        assert!(wait_with_timeout(&mut child.0, Duration::from_secs(10)).success());
+        stop_echo.store(true, Ordering::Relaxed);
+        echo_h.join().unwrap();
+        let rep: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+        let _ = std::fs::remove_file(&report);
+        assert_eq!(rep["up"]["forwarded"], N as u64);
+        let warmed = rep["warm_ups"].as_u64().unwrap();
+        assert!(
+            warmed <= expected && 2 * warmed >= expected,
+            "{warmed} warm-ups for {N} releases onto an idle path, args {args:?}"
+        );
+    }
+}

@@ -40,6 +40,9 @@ pub struct FleetRun {
     /// `None`: one socket per plant (tokio tasks). `Some(k)`: `k` shared sockets, one
     /// worker thread each, batched I/O (`timer` is then not used: workers wait in `ppoll`).
     pub sockets: Option<usize>,
+    /// Warm each worker thread's UDP path before a sending tick (one-socket-per-plant mode;
+    /// see [`crate::PlantRun::warm_up`]).
+    pub warm_up: bool,
 }
 
 /// One plant of the fleet.
@@ -215,6 +218,7 @@ async fn run_per_plant(
             csv: None,
             progress_every: None,
             timer: f.timer,
+            warm_up: f.warm_up,
         };
         let mut rx = stop_rx.clone();
         let stop = async move {
@@ -339,6 +343,7 @@ mod tests {
                 controller: peer.local_addr().unwrap(),
                 bind_ip: "127.0.0.1".parse().unwrap(),
                 timer: TimerMode::Tokio,
+                warm_up: true,
                 stagger: Duration::ZERO,
                 sockets: None,
             };
@@ -426,6 +431,7 @@ mod tests {
                 controller: addr,
                 bind_ip: "127.0.0.1".parse().unwrap(),
                 timer: TimerMode::Tokio,
+                warm_up: true,
                 stagger: Duration::from_micros(500),
                 sockets: Some(2),
             };

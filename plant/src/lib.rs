@@ -127,6 +127,34 @@ pub struct PlantRun {
     pub progress_every: Option<f64>,
     /// How sampling ticks are timed.
     pub timer: TimerMode,
+    /// Before a tick that sends a sample, warm this CPU's UDP path ([`shell::warm`]) if
+    /// this thread has not for [`WARM_IDLE`].
+    pub warm_up: bool,
+}
+
+/// A thread that warmed its UDP path less than this long ago does not warm it again.
+pub const WARM_IDLE: Duration = Duration::from_millis(1);
+
+thread_local! {
+    /// This thread's private loopback socket and when it last warmed the path.
+    static WARMER: std::cell::RefCell<Option<(shell::warm::PathWarmer, Option<Instant>)>> =
+        const { std::cell::RefCell::new(None) };
+}
+
+/// Warm this thread's UDP path unless it did within [`WARM_IDLE`] (see [`shell::warm`]).
+fn warm_path() {
+    WARMER.with(|w| {
+        let mut w = w.borrow_mut();
+        if w.is_none() {
+            *w = shell::warm::PathWarmer::new().ok().map(|p| (p, None));
+        }
+        if let Some((p, last)) = w.as_mut() {
+            if last.is_none_or(|t| t.elapsed() >= WARM_IDLE) {
+                p.warm();
+                *last = Some(Instant::now());
+            }
+        }
+    });
 }
 
 /// Run until the robot arrives, `max_time` passes or `shutdown` resolves. The robot is
@@ -203,6 +231,11 @@ pub async fn run_timed(
                 on_datagram(&mut core, &clock, run.controller, r, &buf, &mut timing);
             }
             _ = sleep_until(timer.as_ref(), wake_at) => {
+                // Before the sample instant: with the precise timer ~`spin` ahead of it; with
+                // tokio's it only moves the (late) instant by the warm-up's few microseconds.
+                if run.warm_up && core.samples_at(deadline) {
+                    warm_path();
+                }
                 if timer.is_some() {
                     // Busy-wait to the tick, applying any command that arrives meanwhile.
                     while Instant::now() < at {

@@ -77,6 +77,10 @@ struct Cli {
     /// Spin margin of the precise timer (us).
     #[arg(long, default_value_t = plant::DEFAULT_SPIN.as_micros() as u64)]
     spin_us: u64,
+    /// Do not warm the kernel's UDP path (one byte through a private loopback socket) before
+    /// a tick that sends a sample (see docs/PERFORMANCE.md, "The cold path").
+    #[arg(long)]
+    no_warm_up: bool,
     /// Do not ask the kernel to keep CPUs out of deep idle states while running
     /// (`/dev/cpu_dma_latency` at 0 µs; see docs/PERFORMANCE.md).
     #[arg(long)]
@@ -228,6 +232,7 @@ fn real_main(cli: Cli) -> anyhow::Result<()> {
             timer,
             stagger: std::time::Duration::from_micros(cli.fleet_stagger_us),
             sockets: cli.fleet_sockets,
+            warm_up: !cli.no_warm_up,
         };
         // The fleet's plants are independent tasks: spread them over every core.
         let threads = cli
@@ -278,6 +283,7 @@ fn real_main(cli: Cli) -> anyhow::Result<()> {
             csv,
             progress_every: cli.progress,
             timer,
+            warm_up: !cli.no_warm_up,
         };
         plant::run_timed(socket, run, shutdown).await
     })?;

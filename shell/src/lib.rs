@@ -11,6 +11,7 @@ pub mod options;
 pub mod pm_qos;
 pub mod sched;
 pub mod signal;
+pub mod warm;
 
 pub use clock::Clock;
 pub use exit::{init_tracing, ConfigError};
