@@ -44,6 +44,9 @@ pub struct ControllerReport {
     pub recv_errors: u64,
     /// The I/O thread ran `SCHED_FIFO`.
     pub realtime: bool,
+    /// Bytes the keep-warm thread sent through its private socket
+    /// ([`ServeOptions::keep_warm`]).
+    pub warm_ups: u64,
 }
 
 /// How the controller serves, besides its configuration.
@@ -55,7 +58,14 @@ pub struct ServeOptions {
     pub key: Option<Arc<common::auth::Key>>,
     /// Ask for `SCHED_FIFO` for the I/O thread (best effort).
     pub realtime: bool,
+    /// Keep the kernel's UDP path warm while idle: a thread sends one byte through a
+    /// private loopback socket every [`KEEP_WARM_PERIOD`] without traffic
+    /// ([`shell::warm::KeepWarm`]; the binary's default, `--no-keep-warm` turns it off).
+    pub keep_warm: bool,
 }
+
+/// Period of the keep-warm thread (see [`ServeOptions::keep_warm`]).
+pub const KEEP_WARM_PERIOD: Duration = Duration::from_millis(1);
 
 /// Receive buffer asked for (the kernel caps it at `net.core.rmem_max`): room for a burst
 /// of thousands of sensor packets when a whole fleet's ticks fire together.
@@ -141,6 +151,14 @@ fn serve(
             .unwrap_or(0);
         core.set_seq_base(ns);
     }
+    let traffic = Arc::new(std::sync::atomic::AtomicU64::new(0));
+    let keep_warm = if opts.keep_warm {
+        shell::warm::KeepWarm::spawn(KEEP_WARM_PERIOD, traffic.clone())
+            .map_err(|e| tracing::info!("no keep-warm thread: {e}"))
+            .ok()
+    } else {
+        None
+    };
     let mut rx = RecvBatch::new(BATCH);
     let mut tx = SendBatch::new(BATCH);
     // Exact moments, quantiles from a bounded sample: memory stays flat on long runs.
@@ -167,6 +185,9 @@ fn serve(
                 0
             }
         };
+        if n > 0 {
+            traffic.fetch_add(n as u64, Ordering::Relaxed);
+        }
         for j in 0..n {
             group.push(Instant::now());
             let d = rx.get(j);
@@ -221,6 +242,7 @@ fn serve(
         send_errors,
         recv_errors,
         realtime,
+        warm_ups: keep_warm.map_or(0, |k| k.stop()),
     })
 }
 
@@ -256,6 +278,54 @@ mod tests {
 
     /// The I/O thread answers samples, counts garbage, measures its wake-up from the
     /// kernel's stamps, and stops when the caller's shutdown resolves.
+    #[test]
+    fn an_idle_controller_keeps_its_path_warm_only_when_asked() {
+        let rt = tokio::runtime::Builder::new_current_thread()
+            .enable_all()
+            .build()
+            .unwrap();
+        for keep_warm in [true, false] {
+            let report = rt.block_on(async {
+                let socket = tokio::net::UdpSocket::bind("127.0.0.1:0").await.unwrap();
+                let addr = socket.local_addr().unwrap();
+                let opts = ServeOptions {
+                    keep_warm,
+                    ..ServeOptions::default()
+                };
+                let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
+                let server = tokio::spawn(run_with(
+                    socket,
+                    controller_config("turn90", 4).unwrap(),
+                    opts,
+                    async {
+                        let _ = stop_rx.await;
+                    },
+                ));
+                tokio::task::spawn_blocking(move || {
+                    // One answered sample: the I/O thread is serving. Then 30 ms without
+                    // traffic, the thing under test.
+                    let client = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+                    client
+                        .set_read_timeout(Some(Duration::from_secs(5)))
+                        .unwrap();
+                    client.send_to(&sensor(1), addr).unwrap();
+                    let mut buf = [0u8; 512];
+                    client.recv(&mut buf).expect("a reply");
+                    std::thread::sleep(Duration::from_millis(30));
+                })
+                .await
+                .unwrap();
+                stop_tx.send(()).unwrap();
+                server.await.unwrap().unwrap()
+            });
+            if keep_warm {
+                assert!(report.warm_ups >= 3, "{} warm-ups in 30 ms", report.warm_ups);
+            } else {
+                assert_eq!(report.warm_ups, 0);
+            }
+        }
+    }
+
     #[test]
     fn serves_counts_and_stops_on_shutdown() {
         let rt = tokio::runtime::Builder::new_current_thread()

@@ -42,6 +42,11 @@ struct Cli {
     /// (docs/PERFORMANCE.md).
     #[arg(long)]
     realtime: bool,
+    /// Do not keep the kernel's UDP path warm while idle (by default a thread sends one
+    /// byte through a private loopback socket every millisecond without traffic, so the
+    /// next sensor packet does not meet a cold path; docs/PERFORMANCE.md, "The cold path").
+    #[arg(long)]
+    no_keep_warm: bool,
 }
 
 fn main() -> ExitCode {
@@ -99,6 +104,7 @@ fn real_main(cli: Cli) -> anyhow::Result<()> {
         let opts = controller::ServeOptions {
             key,
             realtime: cli.realtime,
+            keep_warm: !cli.no_keep_warm,
         };
         controller::run_with(socket, cfg, opts, shutdown).await
     })?;

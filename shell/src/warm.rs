@@ -9,9 +9,17 @@
 //! caches. A sender that knows when its next datagram leaves (the proxy's releases, the
 //! plant's ticks) calls [`PathWarmer::warm`] a little before, when the path has been idle.
 //! The datagram never leaves this process's own socket.
+//!
+//! A receiver cannot know when its next datagram comes; [`KeepWarm`] is a background thread
+//! that warms the path every period while no traffic passed (the controller's, `--no-keep-warm`
+//! turns it off).
 
 use std::io;
 use std::net::UdpSocket;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::Arc;
+use std::thread::JoinHandle;
+use std::time::Duration;
 
 /// A private loopback socket connected to itself.
 #[derive(Debug)]
@@ -45,6 +53,60 @@ impl PathWarmer {
     }
 }
 
+/// A thread that warms the path every `period` unless `traffic` (a count the owner bumps
+/// for every datagram it handles) moved since its last look. Stopped by [`KeepWarm::stop`]
+/// or when dropped.
+#[derive(Debug)]
+pub struct KeepWarm {
+    stop: Arc<AtomicBool>,
+    handle: Option<JoinHandle<u64>>,
+}
+
+impl KeepWarm {
+    pub fn spawn(period: Duration, traffic: Arc<AtomicU64>) -> io::Result<Self> {
+        let mut w = PathWarmer::new()?;
+        let stop = Arc::new(AtomicBool::new(false));
+        let flag = stop.clone();
+        let handle = std::thread::Builder::new()
+            .name("keep-warm".into())
+            .spawn(move || {
+                let mut seen = traffic.load(Ordering::Relaxed);
+                while !flag.load(Ordering::Relaxed) {
+                    std::thread::sleep(period);
+                    let now = traffic.load(Ordering::Relaxed);
+                    if now == seen {
+                        w.warm();
+                    }
+                    seen = now;
+                }
+                w.sent()
+            })?;
+        Ok(Self {
+            stop,
+            handle: Some(handle),
+        })
+    }
+
+    /// Stop the thread; the number of warm-ups it sent.
+    pub fn stop(mut self) -> u64 {
+        self.halt()
+    }
+
+    fn halt(&mut self) -> u64 {
+        self.stop.store(true, Ordering::Relaxed);
+        self.handle
+            .take()
+            .and_then(|h| h.join().ok())
+            .unwrap_or(0)
+    }
+}
+
+impl Drop for KeepWarm {
+    fn drop(&mut self) {
+        self.halt();
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -58,5 +120,21 @@ mod tests {
         assert_eq!(w.sent(), 1000);
         let mut b = [0u8; 8];
         assert!(w.sock.recv(&mut b).is_err(), "the socket is drained");
+    }
+
+    #[test]
+    fn keep_warm_warms_while_idle_and_not_while_traffic_moves() {
+        let traffic = Arc::new(AtomicU64::new(0));
+        let idle = KeepWarm::spawn(Duration::from_millis(1), traffic.clone()).unwrap();
+        std::thread::sleep(Duration::from_millis(30));
+        assert!(idle.stop() >= 3, "an idle path is warmed");
+        let busy = KeepWarm::spawn(Duration::from_millis(5), traffic.clone()).unwrap();
+        let t0 = std::time::Instant::now();
+        while t0.elapsed() < Duration::from_millis(40) {
+            traffic.fetch_add(1, Ordering::Relaxed);
+            std::thread::sleep(Duration::from_micros(100));
+        }
+        // Only its very first look (before it saw the count move) can warm.
+        assert!(busy.stop() <= 1, "a busy path is left alone");
     }
 }
