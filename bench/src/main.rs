@@ -154,6 +154,7 @@ fn real_main(cli: Cli) -> anyhow::Result<()> {
                 fidelity::run(40, 14.0, FIDELITY_PERIOD),
                 &mut rows,
             );
+            section("gaps", gaps::run(3.0), &mut rows);
             section("plant-rt", plant_rt::run(5.0), &mut rows);
             section("sim", sim::run(20, !no_python), &mut rows);
             section("fleet", fleet::run(&[250, 500, 1000, 1500], 5.0), &mut rows);

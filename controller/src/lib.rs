@@ -319,7 +319,11 @@ mod tests {
                 server.await.unwrap().unwrap()
             });
             if keep_warm {
-                assert!(report.warm_ups >= 3, "{} warm-ups in 30 ms", report.warm_ups);
+                assert!(
+                    report.warm_ups >= 3,
+                    "{} warm-ups in 30 ms",
+                    report.warm_ups
+                );
             } else {
                 assert_eq!(report.warm_ups, 0);
             }

@@ -94,10 +94,7 @@ impl KeepWarm {
 
     fn halt(&mut self) -> u64 {
         self.stop.store(true, Ordering::Relaxed);
-        self.handle
-            .take()
-            .and_then(|h| h.join().ok())
-            .unwrap_or(0)
+        self.handle.take().and_then(|h| h.join().ok()).unwrap_or(0)
     }
 }
 
