@@ -276,47 +276,54 @@ mod tests {
         encoded(&Packet::Sensor(sensor_at_rest(7, 1, seq)))
     }
 
-    /// The I/O thread answers samples, counts garbage, measures its wake-up from the
-    /// kernel's stamps, and stops when the caller's shutdown resolves.
-    #[test]
-    fn an_idle_controller_keeps_its_path_warm_only_when_asked() {
+    /// Serve with `opts` while `client` (blocking, so off the runtime that polls the
+    /// server) talks to the controller's address; then shut down and return the report.
+    fn serve_while(
+        opts: ServeOptions,
+        client: impl FnOnce(std::net::SocketAddr, &std::net::UdpSocket) + Send + 'static,
+    ) -> ControllerReport {
         let rt = tokio::runtime::Builder::new_current_thread()
             .enable_all()
             .build()
             .unwrap();
+        rt.block_on(async {
+            let socket = tokio::net::UdpSocket::bind("127.0.0.1:0").await.unwrap();
+            let addr = socket.local_addr().unwrap();
+            let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
+            let server = tokio::spawn(run_with(
+                socket,
+                controller_config("turn90", 4).unwrap(),
+                opts,
+                async {
+                    let _ = stop_rx.await;
+                },
+            ));
+            tokio::task::spawn_blocking(move || {
+                let sock = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+                sock.set_read_timeout(Some(Duration::from_secs(5))).unwrap();
+                client(addr, &sock)
+            })
+            .await
+            .unwrap();
+            stop_tx.send(()).unwrap();
+            server.await.unwrap().unwrap()
+        })
+    }
+
+    #[test]
+    fn an_idle_controller_keeps_its_path_warm_only_when_asked() {
         for keep_warm in [true, false] {
-            let report = rt.block_on(async {
-                let socket = tokio::net::UdpSocket::bind("127.0.0.1:0").await.unwrap();
-                let addr = socket.local_addr().unwrap();
-                let opts = ServeOptions {
-                    keep_warm,
-                    ..ServeOptions::default()
-                };
-                let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
-                let server = tokio::spawn(run_with(
-                    socket,
-                    controller_config("turn90", 4).unwrap(),
-                    opts,
-                    async {
-                        let _ = stop_rx.await;
-                    },
-                ));
-                tokio::task::spawn_blocking(move || {
-                    // One answered sample: the I/O thread is serving. Then 30 ms without
-                    // traffic, the thing under test.
-                    let client = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
-                    client
-                        .set_read_timeout(Some(Duration::from_secs(5)))
-                        .unwrap();
-                    client.send_to(&sensor(1), addr).unwrap();
-                    let mut buf = [0u8; 512];
-                    client.recv(&mut buf).expect("a reply");
-                    std::thread::sleep(Duration::from_millis(30));
-                })
-                .await
-                .unwrap();
-                stop_tx.send(()).unwrap();
-                server.await.unwrap().unwrap()
+            let opts = ServeOptions {
+                keep_warm,
+                ..ServeOptions::default()
+            };
+            let report = serve_while(opts, |addr, client| {
+                // One answered sample: the I/O thread is serving. Then 30 ms without
+                // traffic, the thing under test.
+                client.send_to(&sensor(1), addr).unwrap();
+                let mut buf = [0u8; 512];
+                client.recv(&mut buf).expect("a reply");
+                std::thread::sleep(Duration::from_millis(30));
             });
             if keep_warm {
                 assert!(
@@ -330,44 +337,21 @@ mod tests {
         }
     }
 
+    /// The I/O thread answers samples, counts garbage, measures its wake-up from the
+    /// kernel's stamps, and stops when the caller's shutdown resolves.
     #[test]
     fn serves_counts_and_stops_on_shutdown() {
-        let rt = tokio::runtime::Builder::new_current_thread()
-            .enable_all()
-            .build()
-            .unwrap();
-        let report = rt.block_on(async {
-            let socket = tokio::net::UdpSocket::bind("127.0.0.1:0").await.unwrap();
-            let addr = socket.local_addr().unwrap();
-            let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
-            let server = tokio::spawn(run(
-                socket,
-                controller_config("turn90", 4).unwrap(),
-                async {
-                    let _ = stop_rx.await;
-                },
-            ));
-            // The client blocks, so it runs off the runtime that polls the server.
-            tokio::task::spawn_blocking(move || {
-                let client = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
-                client
-                    .set_read_timeout(Some(Duration::from_secs(5)))
-                    .unwrap();
-                client.send_to(b"not a packet", addr).unwrap();
-                let mut buf = [0u8; 512];
-                for seq in 1..=3 {
-                    client.send_to(&sensor(seq), addr).unwrap();
-                    let n = client.recv(&mut buf).expect("a reply to every sample");
-                    match wire::decode(&buf[..n]) {
-                        Ok(Packet::Control(c)) => assert_eq!(c.echo_sample_seq, seq),
-                        other => panic!("expected a control packet, got {other:?}"),
-                    }
+        let report = serve_while(ServeOptions::default(), |addr, client| {
+            client.send_to(b"not a packet", addr).unwrap();
+            let mut buf = [0u8; 512];
+            for seq in 1..=3 {
+                client.send_to(&sensor(seq), addr).unwrap();
+                let n = client.recv(&mut buf).expect("a reply to every sample");
+                match wire::decode(&buf[..n]) {
+                    Ok(Packet::Control(c)) => assert_eq!(c.echo_sample_seq, seq),
+                    other => panic!("expected a control packet, got {other:?}"),
                 }
-            })
-            .await
-            .unwrap();
-            stop_tx.send(()).unwrap();
-            server.await.unwrap().unwrap()
+            }
         });
         assert_eq!(report.counters.received, 4);
         assert_eq!(report.counters.replies, 3);
