@@ -11,23 +11,9 @@ use crate::util::{self, quantile, us, Row};
 use anyhow::{bail, Context};
 use common::rtt::{RttModel, RttSpec};
 use std::collections::BTreeMap;
-use std::io::Write;
 use std::net::UdpSocket;
 use std::process::Command;
 use std::time::{Duration, Instant};
-
-/// `bench __echo`: echo every datagram back until 3 s pass without one.
-pub fn echo() -> anyhow::Result<()> {
-    let s = UdpSocket::bind("127.0.0.1:0")?;
-    println!("listening on {}", s.local_addr()?);
-    std::io::stdout().flush()?;
-    s.set_read_timeout(Some(Duration::from_secs(3)))?;
-    let mut buf = [0u8; 2048];
-    while let Ok((n, from)) = s.recv_from(&mut buf) {
-        s.send_to(&buf[..n], from)?;
-    }
-    Ok(())
-}
 
 /// Loopback ping-pong RTTs (s) against an echo process: raw, and (second result)
 /// through a real `netem-proxy --rtt const:0` in front of the same echo, interleaved in
@@ -63,15 +49,7 @@ pub fn ping_pong(n: usize) -> anyhow::Result<(Vec<f64>, Vec<f64>, Vec<f64>)> {
     // The same raw ping-pong paced like the fidelity loop's events (one every PACED_GAP):
     // between them both processes sleep and this VM's vCPUs halt, and waking them costs
     // more than a back-to-back round trip does.
-    let mut paced = Vec::with_capacity(n / 4);
-    for k in 0..(n / 4).max(1) {
-        let t = Instant::now();
-        raw.send(&(k as u64).to_le_bytes())?;
-        if raw.recv(&mut buf).is_ok() {
-            paced.push(t.elapsed().as_secs_f64());
-        }
-        std::thread::sleep(PACED_GAP);
-    }
+    let paced = crate::gaps::round_trips(&raw, PACED_GAP, (n / 4).max(1), false)?;
     util::terminate(&mut proxy.child)?;
     let _ = e.child.kill();
     let _ = e.child.wait();

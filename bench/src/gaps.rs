@@ -14,14 +14,15 @@ use std::time::{Duration, Instant};
 /// Gaps between round trips (s).
 const GAPS: [f64; 4] = [0.001, 0.006, 0.030, 0.240];
 
-/// `bench __echo --spin`: echo every datagram back, polling the socket without sleeping,
-/// until 3 s pass without one.
-pub fn echo_spinning() -> anyhow::Result<()> {
+/// `bench __echo [--spin]`: echo every datagram back until 3 s pass without one, sleeping
+/// in `recv` or (`spin`) polling the socket without sleeping.
+pub fn echo(spin: bool) -> anyhow::Result<()> {
     let s = UdpSocket::bind("127.0.0.1:0")?;
     println!("listening on {}", s.local_addr()?);
     use std::io::Write;
     std::io::stdout().flush()?;
-    s.set_nonblocking(true)?;
+    s.set_nonblocking(spin)?;
+    s.set_read_timeout(Some(Duration::from_secs(3)))?;
     let mut buf = [0u8; 2048];
     let mut last = Instant::now();
     while last.elapsed() < Duration::from_secs(3) {
@@ -30,10 +31,47 @@ pub fn echo_spinning() -> anyhow::Result<()> {
                 s.send_to(&buf[..n], from)?;
                 last = Instant::now();
             }
-            Err(_) => std::hint::spin_loop(),
+            Err(_) if spin => std::hint::spin_loop(),
+            Err(_) => break,
         }
     }
     Ok(())
+}
+
+/// `n` round trips through `s` (connected to an echo), each after `gap` spent sleeping or
+/// (`spin`) busy-waiting; the RTTs (s) of those answered within 1 s. With `spin` the
+/// socket must be non-blocking.
+pub fn round_trips(
+    s: &UdpSocket,
+    gap: Duration,
+    n: usize,
+    spin: bool,
+) -> std::io::Result<Vec<f64>> {
+    let mut buf = [0u8; 64];
+    let mut rtts = Vec::with_capacity(n);
+    for k in 0..n {
+        let until = Instant::now() + gap;
+        if spin {
+            while Instant::now() < until {
+                std::hint::spin_loop();
+            }
+        } else {
+            std::thread::sleep(until - Instant::now());
+        }
+        let t = Instant::now();
+        s.send(&(k as u64).to_le_bytes())?;
+        loop {
+            match s.recv(&mut buf) {
+                Ok(_) => {
+                    rtts.push(t.elapsed().as_secs_f64());
+                    break;
+                }
+                Err(_) if spin && t.elapsed() < Duration::from_secs(1) => {}
+                Err(_) => break,
+            }
+        }
+    }
+    Ok(rtts)
 }
 
 /// Round-trip p50 (s) at each of [`GAPS`], `spin`ning or sleeping at both ends; `budget`
@@ -49,33 +87,10 @@ fn measure(spin: bool, budget: f64) -> anyhow::Result<Vec<f64>> {
     s.connect(e.addr)?;
     s.set_nonblocking(spin)?;
     s.set_read_timeout(Some(Duration::from_secs(1)))?;
-    let mut buf = [0u8; 64];
     let mut out = Vec::with_capacity(GAPS.len());
     for gap in GAPS {
         let n = ((budget / gap) as usize).clamp(3, 200);
-        let mut rtts = Vec::with_capacity(n);
-        for k in 0..n {
-            let until = Instant::now() + Duration::from_secs_f64(gap);
-            if spin {
-                while Instant::now() < until {
-                    std::hint::spin_loop();
-                }
-            } else {
-                std::thread::sleep(until - Instant::now());
-            }
-            let t = Instant::now();
-            s.send(&(k as u64).to_le_bytes())?;
-            loop {
-                match s.recv(&mut buf) {
-                    Ok(_) => {
-                        rtts.push(t.elapsed().as_secs_f64());
-                        break;
-                    }
-                    Err(_) if spin && t.elapsed() < Duration::from_secs(1) => {}
-                    Err(_) => break,
-                }
-            }
-        }
+        let rtts = round_trips(&s, Duration::from_secs_f64(gap), n, spin)?;
         out.push(quantile(&rtts, 0.5));
     }
     let _ = e.child.kill();

@@ -142,8 +142,7 @@ fn real_main(cli: Cli) -> anyhow::Result<()> {
     let mut rows = Vec::new();
     match cli.cmd {
         Cmd::Receiver { count } => return release::receiver(count),
-        Cmd::Echo { spin: false } => return fidelity::echo(),
-        Cmd::Echo { spin: true } => return gaps::echo_spinning(),
+        Cmd::Echo { spin } => return gaps::echo(spin),
         Cmd::All { no_python } => {
             util::ensure_built()?;
             let t = std::time::Instant::now();

@@ -402,13 +402,11 @@ impl PlantCore {
             self.set_command(Command::STOP);
             self.counters.watchdog_stops += 1;
         }
-        match self.outstanding {
-            None => self.send_sample(now),
-            Some(s) if now - s.t >= self.rto() => {
+        if self.samples_at(now) {
+            if self.outstanding.is_some() {
                 self.counters.resends += 1;
-                self.send_sample(now);
             }
-            Some(_) => {}
+            self.send_sample(now);
         }
     }
 

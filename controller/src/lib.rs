@@ -59,13 +59,10 @@ pub struct ServeOptions {
     /// Ask for `SCHED_FIFO` for the I/O thread (best effort).
     pub realtime: bool,
     /// Keep the kernel's UDP path warm while idle: a thread sends one byte through a
-    /// private loopback socket every [`KEEP_WARM_PERIOD`] without traffic
+    /// private loopback socket every [`shell::warm::IDLE`] without traffic
     /// ([`shell::warm::KeepWarm`]; the binary's default, `--no-keep-warm` turns it off).
     pub keep_warm: bool,
 }
-
-/// Period of the keep-warm thread (see [`ServeOptions::keep_warm`]).
-pub const KEEP_WARM_PERIOD: Duration = Duration::from_millis(1);
 
 /// Receive buffer asked for (the kernel caps it at `net.core.rmem_max`): room for a burst
 /// of thousands of sensor packets when a whole fleet's ticks fire together.
@@ -153,7 +150,7 @@ fn serve(
     }
     let traffic = Arc::new(std::sync::atomic::AtomicU64::new(0));
     let keep_warm = if opts.keep_warm {
-        shell::warm::KeepWarm::spawn(KEEP_WARM_PERIOD, traffic.clone())
+        shell::warm::KeepWarm::spawn(shell::warm::IDLE, traffic.clone())
             .map_err(|e| tracing::info!("no keep-warm thread: {e}"))
             .ok()
     } else {

@@ -44,9 +44,6 @@ pub const BATCH: usize = 64;
 /// `recvmmsg` calls per readable socket per loop iteration (fairness between sockets).
 pub const MAX_BATCHES: usize = 8;
 
-/// A path idle for longer than this (s) is warmed before a release (`--warm-up-us`).
-const WARM_IDLE: f64 = 1e-3;
-
 const LISTEN: u64 = 0;
 const TIMER: u64 = 1;
 const BELL: u64 = 2;
@@ -210,9 +207,9 @@ impl Datapath {
             return Ok(1000);
         };
         let now = self.core.now();
-        // Onto a path idle for over WARM_IDLE, the thread wakes `warm_lead` earlier, warms
+        // Onto a path idle for over shell::warm::IDLE, the thread wakes `warm_lead` earlier, warms
         // the path once (that send itself meets the cold path) and spins from there.
-        let idle = self.warmer.is_some() && now - self.last_sent > WARM_IDLE;
+        let idle = self.warmer.is_some() && now - self.last_sent > shell::warm::IDLE.as_secs_f64();
         let wake = next - self.spin - if idle { self.warm_lead } else { 0.0 };
         // Only ahead of the spin window: a datagram already due is sent, not delayed by it.
         if idle && wake <= now && next - now > self.spin && self.warmed_for != next {

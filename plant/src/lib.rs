@@ -128,31 +128,25 @@ pub struct PlantRun {
     /// How sampling ticks are timed.
     pub timer: TimerMode,
     /// Before a tick that sends a sample, warm this CPU's UDP path ([`shell::warm`]) if
-    /// this thread has not for [`WARM_IDLE`].
+    /// this thread has not within [`shell::warm::IDLE`].
     pub warm_up: bool,
 }
 
-/// A thread that warmed its UDP path less than this long ago does not warm it again.
-pub const WARM_IDLE: Duration = Duration::from_millis(1);
-
 thread_local! {
-    /// This thread's private loopback socket and when it last warmed the path.
-    static WARMER: std::cell::RefCell<Option<(shell::warm::PathWarmer, Option<Instant>)>> =
+    /// This thread's private loopback socket (one per fleet worker thread).
+    static WARMER: std::cell::RefCell<Option<shell::warm::PathWarmer>> =
         const { std::cell::RefCell::new(None) };
 }
 
-/// Warm this thread's UDP path unless it did within [`WARM_IDLE`] (see [`shell::warm`]).
+/// Warm this thread's UDP path unless it did within [`shell::warm::IDLE`].
 fn warm_path() {
     WARMER.with(|w| {
         let mut w = w.borrow_mut();
         if w.is_none() {
-            *w = shell::warm::PathWarmer::new().ok().map(|p| (p, None));
+            *w = shell::warm::PathWarmer::new().ok();
         }
-        if let Some((p, last)) = w.as_mut() {
-            if last.is_none_or(|t| t.elapsed() >= WARM_IDLE) {
-                p.warm();
-                *last = Some(Instant::now());
-            }
+        if let Some(p) = w.as_mut() {
+            p.warm_if_idle();
         }
     });
 }

@@ -19,13 +19,18 @@ use std::net::UdpSocket;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
 use std::thread::JoinHandle;
-use std::time::Duration;
+use std::time::{Duration, Instant};
+
+/// A path that carried traffic (or was warmed) less than this long ago is warm: the
+/// proxy, the plant and the controller warm only paths idle for longer.
+pub const IDLE: Duration = Duration::from_millis(1);
 
 /// A private loopback socket connected to itself.
 #[derive(Debug)]
 pub struct PathWarmer {
     sock: UdpSocket,
     sent: u64,
+    last: Option<Instant>,
 }
 
 impl PathWarmer {
@@ -33,7 +38,18 @@ impl PathWarmer {
         let sock = UdpSocket::bind("127.0.0.1:0")?;
         sock.connect(sock.local_addr()?)?;
         sock.set_nonblocking(true)?;
-        Ok(Self { sock, sent: 0 })
+        Ok(Self {
+            sock,
+            sent: 0,
+            last: None,
+        })
+    }
+
+    /// [`PathWarmer::warm`], unless this warmer did within [`IDLE`].
+    pub fn warm_if_idle(&mut self) {
+        if self.last.is_none_or(|t| t.elapsed() >= IDLE) {
+            self.warm();
+        }
     }
 
     /// Send one byte to the socket itself and read it back (loopback delivers it within
@@ -45,6 +61,7 @@ impl PathWarmer {
         }
         // Drain whatever is there (normally exactly the byte just sent).
         while self.sock.recv(&mut b).is_ok() {}
+        self.last = Some(Instant::now());
     }
 
     /// Warm-up datagrams sent so far.
@@ -53,7 +70,7 @@ impl PathWarmer {
     }
 }
 
-/// A thread that warms the path every `period` unless `traffic` (a count the owner bumps
+/// A thread that warms the path every `period` (the controller's: [`IDLE`]) unless `traffic` (a count the owner bumps
 /// for every datagram it handles) moved since its last look. Stopped by [`KeepWarm::stop`]
 /// or when dropped.
 #[derive(Debug)]
@@ -117,16 +134,18 @@ mod tests {
         assert_eq!(w.sent(), 1000);
         let mut b = [0u8; 8];
         assert!(w.sock.recv(&mut b).is_err(), "the socket is drained");
+        w.warm_if_idle();
+        assert_eq!(w.sent(), 1000, "warmed just now: not again");
     }
 
     #[test]
     fn keep_warm_warms_while_idle_and_not_while_traffic_moves() {
         let traffic = Arc::new(AtomicU64::new(0));
-        let idle = KeepWarm::spawn(Duration::from_millis(1), traffic.clone()).unwrap();
+        let idle = KeepWarm::spawn(IDLE, traffic.clone()).unwrap();
         std::thread::sleep(Duration::from_millis(30));
         assert!(idle.stop() >= 3, "an idle path is warmed");
         let busy = KeepWarm::spawn(Duration::from_millis(5), traffic.clone()).unwrap();
-        let t0 = std::time::Instant::now();
+        let t0 = Instant::now();
         while t0.elapsed() < Duration::from_millis(40) {
             traffic.fetch_add(1, Ordering::Relaxed);
             std::thread::sleep(Duration::from_micros(100));

@@ -282,7 +282,6 @@ fn queue(core: &mut PlantCore, to: SocketAddr, tx: &mut SendBatch, fd: RawFd, er
     }
 }
 
-/// Send everything queued, waiting for the socket when its buffer is full.
 /// Idle work once a round's packets are sent: each plant that ticked or received
 /// integrates ahead to its next tick ([`PlantCore::handle_idle`]).
 fn integrate_ahead(slots: &mut [Slot], touched: &mut Vec<usize>) {
@@ -291,6 +290,7 @@ fn integrate_ahead(slots: &mut [Slot], touched: &mut Vec<usize>) {
     }
 }
 
+/// Send everything queued, waiting for the socket when its buffer is full.
 fn flush(tx: &mut SendBatch, fd: RawFd, errors: &mut u64) {
     let mut stalls = 0;
     while tx.pending() > 0 {
