@@ -25,6 +25,7 @@ pub mod path;
 pub mod plant_core;
 pub mod reservoir;
 pub mod rtt;
+pub mod scenario;
 pub mod sim;
 pub mod stats;
 pub mod tracker;

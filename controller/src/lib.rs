@@ -87,15 +87,6 @@ pub const MAX_WAIT: Duration = Duration::from_millis(20);
 const SEND_WAIT_MS: i32 = 100;
 
 /// Serve until `shutdown` resolves.
-pub async fn run(
-    socket: tokio::net::UdpSocket,
-    cfg: ControllerConfig,
-    shutdown: impl Future<Output = ()>,
-) -> anyhow::Result<ControllerReport> {
-    run_with(socket, cfg, ServeOptions::default(), shutdown).await
-}
-
-/// [`run`] with [`ServeOptions`].
 pub async fn run_with(
     socket: tokio::net::UdpSocket,
     cfg: ControllerConfig,

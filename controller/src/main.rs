@@ -2,9 +2,8 @@
 
 use anyhow::Context;
 use clap::Parser;
-use common::controller_core::ControllerConfig;
+use shell::cli::ScenarioArgs;
 use shell::exit::config_err;
-use shell::options::ControllerArgs;
 use std::net::SocketAddr;
 use std::process::ExitCode;
 
@@ -16,21 +15,9 @@ struct Cli {
     /// `listening on ADDR` on stdout).
     #[arg(long, default_value = "127.0.0.1:7000")]
     listen: SocketAddr,
-    #[command(flatten)]
-    opts: ControllerArgs,
-    /// Most plants served at once.
-    #[arg(long, default_value_t = 4096)]
-    max_sessions: usize,
-    /// Forget a plant unheard-of for this long (s).
-    #[arg(long, default_value_t = 30.0)]
-    session_idle: f64,
     /// Write the report JSON here on shutdown.
     #[arg(long)]
     report_json: Option<std::path::PathBuf>,
-    /// Shared key file: authenticate every packet with HMAC-SHA256 (the plants need the
-    /// same file).
-    #[arg(long)]
-    key_file: Option<std::path::PathBuf>,
     /// Do not ask the kernel to keep CPUs out of deep idle states while running
     /// (`/dev/cpu_dma_latency` at 0 µs; see docs/PERFORMANCE.md).
     #[arg(long)]
@@ -47,6 +34,8 @@ struct Cli {
     /// next sensor packet does not meet a cold path; docs/PERFORMANCE.md, "The cold path").
     #[arg(long)]
     no_keep_warm: bool,
+    #[command(flatten)]
+    scenario: ScenarioArgs,
 }
 
 fn main() -> ExitCode {
@@ -58,25 +47,11 @@ fn main() -> ExitCode {
     shell::exit::report("controller", real_main(cli))
 }
 
-fn config(cli: &Cli) -> anyhow::Result<ControllerConfig> {
-    let mut cfg = cli.opts.build()?;
-    if cli.max_sessions == 0 {
-        return Err(config_err("--max-sessions", "must be at least 1"));
-    }
-    if !(cli.session_idle.is_finite() && cli.session_idle > 0.0) {
-        return Err(config_err(
-            "--session-idle",
-            "must be a positive number of seconds",
-        ));
-    }
-    cfg.max_sessions = cli.max_sessions;
-    cfg.session_idle = cli.session_idle;
-    Ok(cfg)
-}
-
 fn real_main(cli: Cli) -> anyhow::Result<()> {
-    let cfg = config(&cli)?;
-    let key = cli.key_file.as_deref().map(shell::load::key).transpose()?;
+    let resolved = cli.scenario.resolve()?;
+    let cfg = resolved.controller_config();
+    let key = resolved.key.clone();
+    let scenario = &resolved.scenario;
     if let Some(p) = &cli.report_json {
         std::fs::write(p, b"{}")
             .map_err(|e| config_err(format!("--report-json {}", p.display()), e))?;
@@ -99,8 +74,8 @@ fn real_main(cli: Cli) -> anyhow::Result<()> {
         println!("listening on {local}");
         use std::io::Write;
         std::io::stdout().flush()?;
-        tracing::info!(%local, path = cfg.path.name(), middleware = %cli.opts.middleware,
-            gain_table = %cli.opts.gain_table, "controller started");
+        tracing::info!(%local, path = cfg.path.name(), middleware = %scenario.controller.middleware,
+            gain_table = %scenario.controller.gain_table, "controller started");
         let opts = controller::ServeOptions {
             key,
             realtime: cli.realtime,
@@ -116,7 +91,12 @@ fn real_main(cli: Cli) -> anyhow::Result<()> {
         "controller stopped"
     );
     if let Some(p) = &cli.report_json {
-        std::fs::write(p, serde_json::to_string_pretty(&report)?)
+        // The report, and the scenario this controller ran, as it understood it.
+        let mut v = serde_json::to_value(&report)?;
+        if let serde_json::Value::Object(m) = &mut v {
+            m.insert("scenario".into(), serde_json::to_value(&resolved.scenario)?);
+        }
+        std::fs::write(p, serde_json::to_string_pretty(&v)?)
             .with_context(|| format!("writing {}", p.display()))?;
     }
     Ok(())

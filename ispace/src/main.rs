@@ -29,9 +29,9 @@ struct Cli {
 #[derive(Subcommand, Debug)]
 enum Cmd {
     /// Run plant, netem-proxy and controller as processes and score the run.
-    Run(run::RunArgs),
+    Run(run::RunOptions),
     /// The same run in virtual time (the same cores, a simulated network): deterministic.
-    Sim(run::RunArgs),
+    Sim(run::RunOptions),
     /// Experiments reproducing the dissertation's studies (virtual time, all cores).
     #[command(subcommand)]
     Lab(lab::LabCmd),

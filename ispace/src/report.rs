@@ -1,41 +1,103 @@
-//! What `ispace run` and `ispace sim` write and print at the end of a run.
+//! What `ispace run` and `ispace sim` write and print at the end of a run: the typed
+//! [`RunReport`] as `summary.json`, the trajectory figure and the result table.
 
-use crate::run::RunArgs;
+use crate::run::RunOptions;
 use anyhow::Context;
-use serde_json::{json, Value};
+use common::scenario::{Resolved, Scenario};
+use serde::Serialize;
+use serde_json::Value;
 use std::fmt::Write as _;
 use std::path::Path as FsPath;
 
-/// Add the run's options to `summary`, write `summary.json` (and `--summary-json`) and
-/// `trajectory.svg` into `out`, and print the result table.
-pub fn finish(args: &RunArgs, out: &FsPath, mut summary: Value) -> anyhow::Result<()> {
-    if let Value::Object(m) = &mut summary {
-        m.insert("extra_delay_s".into(), json!(args.extra_delay));
-        m.insert("seed".into(), json!(args.seed));
-        m.insert("gain_table".into(), json!(args.ctrl.gain_table));
-        m.insert("split".into(), json!(args.split));
-        m.insert("out_dir".into(), json!(out.display().to_string()));
+/// `summary.json`: the plant's summary (its keys at the top level, as the plant writes
+/// them), the scenario that was run, the controller's and the network's reports, and the
+/// scenario's key settings repeated at the top level for scripts that read them there.
+#[derive(Debug, Clone, Serialize)]
+pub struct RunReport {
+    /// `run` (three processes over UDP) or `sim` (virtual time).
+    pub mode: &'static str,
+    /// The plant's summary (`plant --summary-json`; in `sim`, the same core's).
+    #[serde(flatten)]
+    pub plant: Value,
+    pub scenario: Scenario,
+    /// The controller's report (`controller --report-json`; in `sim`, the core's counters).
+    pub controller: Value,
+    /// The proxy's report (`run` only; null when no proxy ran).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub proxy: Option<Value>,
+    /// The simulated network's drops and counts (`sim` with impairments only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub network: Option<Value>,
+    /// `run`: the user interrupted the run.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub interrupted: Option<bool>,
+    /// `sim`: wall time of the loop (s) and simulated seconds per wall second.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub wall_s: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub speedup: Option<f64>,
+    pub extra_delay_s: f64,
+    pub seed: u64,
+    pub gain_table: String,
+    pub split: String,
+    pub out_dir: String,
+}
+
+impl RunReport {
+    /// A report of `mode` around the plant's summary `plant` (a `scenario` key in it, the
+    /// plant's own copy, gives way to `scenario`).
+    pub fn new(mode: &'static str, mut plant: Value, scenario: Scenario, out: &FsPath) -> Self {
+        if let Value::Object(m) = &mut plant {
+            m.remove("scenario");
+        }
+        Self {
+            mode,
+            plant,
+            controller: Value::Null,
+            proxy: None,
+            network: None,
+            interrupted: None,
+            wall_s: None,
+            speedup: None,
+            extra_delay_s: scenario.network.extra_delay,
+            seed: scenario.seed,
+            gain_table: scenario.controller.gain_table.to_string(),
+            split: scenario.network.split.to_string(),
+            out_dir: out.display().to_string(),
+            scenario,
+        }
     }
+}
+
+/// Write `summary.json` (and `--summary-json`) and `trajectory.svg` into `out`, and print
+/// the result table.
+pub fn finish(
+    args: &RunOptions,
+    resolved: &Resolved,
+    out: &FsPath,
+    report: RunReport,
+) -> anyhow::Result<()> {
+    let summary = serde_json::to_value(&report)?;
     let text = serde_json::to_string_pretty(&summary)?;
     std::fs::write(out.join("summary.json"), &text)?;
     if let Some(p) = &args.summary_json {
         std::fs::write(p, &text).with_context(|| format!("writing {}", p.display()))?;
     }
-    let path = shell::load::path(&args.ctrl.path)?;
+    let path = &resolved.path;
     let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap_or_default();
     let traj = crate::svg::read_trajectory(&csv);
     let title = format!(
         "{} | rtt {} | {} | J1 {:.4}  J2 {:.2} s  J {:.2}",
         path.name(),
         summary["rtt_model"].as_str().unwrap_or(""),
-        args.ctrl.middleware,
+        resolved.scenario.controller.middleware,
         summary["j1"].as_f64().unwrap_or(f64::NAN),
         summary["j2"].as_f64().unwrap_or(f64::NAN),
         summary["j"].as_f64().unwrap_or(f64::NAN),
     );
     std::fs::write(
         out.join("trajectory.svg"),
-        crate::svg::plot(&path, &traj, &title),
+        crate::svg::plot(path, &traj, &title),
     )?;
     crate::out::print(&result_text(&summary, out)).context("writing to stdout")
 }

@@ -4,13 +4,14 @@
 //! (`common::rtt::Impairments`, from the same `--loss`, `--gilbert`, ... flags netem-proxy
 //! takes) applied by `common::sim::run_loop_impaired`. Deterministic for a seed.
 
-use crate::run::RunArgs;
+use crate::report::RunReport;
+use crate::run::RunOptions;
 use anyhow::Context;
-use common::controller_core::{ControllerConfig, ControllerCore, ControllerCounters};
-use common::plant_core::{PlantConfig, PlantCore, PlantSummary, TrajectoryRow};
-use common::rtt::{Dir, DropCounts, ImpairCounts, Impairer, SplitPolicy};
-use common::ugv::UgvParams;
-use serde_json::{json, Value};
+use common::controller_core::{ControllerCore, ControllerCounters};
+use common::plant_core::{PlantCore, PlantSummary, TrajectoryRow};
+use common::rtt::{Dir, DropCounts, ImpairCounts, Impairer};
+use common::scenario::Resolved;
+use serde_json::json;
 use shell::exit::config_err;
 use std::io::Write;
 
@@ -26,49 +27,23 @@ pub struct SimOutcome {
     pub wall_s: f64,
 }
 
-/// Run `args` in virtual time; `robot` overrides `--robot` for the plant (and the
-/// controller's model), as the lab's robot sweeps need. Every ground-truth row goes to
-/// `on_row`. No files are written.
+/// Run `scenario` in virtual time. Every ground-truth row goes to `on_row`. No files are
+/// written.
 pub fn simulate(
-    args: &RunArgs,
-    robot: Option<&UgvParams>,
+    scenario: &Resolved,
     on_row: impl FnMut(&TrajectoryRow),
 ) -> anyhow::Result<SimOutcome> {
-    simulate_with(args, robot, |_| {}, on_row)
-}
-
-/// [`simulate`], with `configure` applied to the controller's configuration built from
-/// `args` before the run (for what no flag sets, e.g. the lab's QC `d_min` and `beta`).
-pub fn simulate_with(
-    args: &RunArgs,
-    robot: Option<&UgvParams>,
-    configure: impl FnOnce(&mut ControllerConfig),
-    on_row: impl FnMut(&TrajectoryRow),
-) -> anyhow::Result<SimOutcome> {
-    let mut ctrl_cfg = args.ctrl.build()?;
-    configure(&mut ctrl_cfg);
-    let robot = match robot {
-        Some(r) => r.clone(),
-        None => shell::load::robot(args.ctrl.robot.as_deref())?,
-    };
-    if ctrl_cfg.gsm.robot.is_some() {
-        ctrl_cfg.gsm.robot = Some(robot.clone());
-    }
-    let path = (*ctrl_cfg.path).clone();
-    let model = shell::load::rtt_model(&args.rtt, args.seed, args.extra_delay)?;
-    let split = SplitPolicy::parse(&args.split).map_err(|e| config_err("--split", e))?;
-    let mut impair = args.impairments()?;
-    let plant_cfg = PlantConfig {
-        period: args.period,
-        max_time: args.max_time,
-        rto_initial: args.resend_initial,
-        goal_radius: args.ctrl.goal_radius,
-        noise_seed: args.noise.then_some(args.seed),
-        ..PlantConfig::default()
-    };
-    let mut plant = PlantCore::new(plant_cfg, robot, path);
-    let mut controller: ControllerCore<u32> = ControllerCore::new(ctrl_cfg);
-    let mut impairer: Impairer<u32> = Impairer::new(model, split);
+    let s = &scenario.scenario;
+    let net = scenario.network_config();
+    let model = net.rtt_model().map_err(|e| config_err("scenario", e))?;
+    let mut impair = net.impairments();
+    let mut plant = PlantCore::new(
+        scenario.plant_config(),
+        scenario.robot.clone(),
+        (*scenario.path).clone(),
+    );
+    let mut controller: ControllerCore<u32> = ControllerCore::new(scenario.controller_config());
+    let mut impairer: Impairer<u32> = Impairer::new(model, net.split);
     let wall = std::time::Instant::now();
     let net_drops = common::sim::run_loop_impaired(
         &mut plant,
@@ -79,8 +54,8 @@ pub fn simulate_with(
     );
     let wall_s = wall.elapsed().as_secs_f64();
     let mut summary = plant.summary();
-    summary.middleware = args.ctrl.middleware.clone();
-    summary.rtt_model = args.rtt_label();
+    summary.middleware = s.controller.middleware.to_string();
+    summary.rtt_model = s.network.rtt_label();
     Ok(SimOutcome {
         summary,
         controller: controller.counters().clone(),
@@ -90,10 +65,8 @@ pub fn simulate_with(
     })
 }
 
-pub fn main(args: RunArgs) -> anyhow::Result<()> {
-    args.validate()?;
-    let out = args.out_dir("-sim");
-    std::fs::create_dir_all(&out).map_err(|e| config_err(format!("--out {}", out.display()), e))?;
+pub fn main(args: RunOptions) -> anyhow::Result<()> {
+    let (resolved, out) = args.prepare("-sim")?;
     let csv_path = out.join("trajectory.csv");
     let mut csv = std::io::BufWriter::new(
         std::fs::File::create(&csv_path)
@@ -101,7 +74,7 @@ pub fn main(args: RunArgs) -> anyhow::Result<()> {
     );
     writeln!(csv, "{}", TrajectoryRow::CSV_HEADER)?;
     let mut write_err = None;
-    let outcome = simulate(&args, None, |row| {
+    let outcome = simulate(&resolved, |row| {
         if let Err(e) = writeln!(csv, "{}", row.to_csv()) {
             write_err.get_or_insert(e);
         }
@@ -117,33 +90,39 @@ pub fn main(args: RunArgs) -> anyhow::Result<()> {
         net_counts,
         wall_s,
     } = outcome;
-    let mut v: Value = serde_json::to_value(&summary)?;
-    if let Value::Object(m) = &mut v {
-        m.insert("mode".into(), json!("sim"));
-        m.insert("wall_s".into(), json!(wall_s));
-        m.insert("speedup".into(), json!(summary.j2 / wall_s.max(1e-9)));
-        m.insert("controller".into(), serde_json::to_value(&controller)?);
-        if !args.impair_args().is_empty() {
-            // The simulated proxy's counts, keyed as netem-proxy's report keys them.
-            let dir = |i: usize| {
-                let c: ImpairCounts = net_counts[i];
-                json!({"dropped": net_drops[i], "duplicated": c.duplicated,
-                       "corrupted": c.corrupted, "fifo_held": c.fifo_held})
-            };
-            m.insert("network".into(), json!({"up": dir(0), "down": dir(1)}));
-        }
-    }
-    crate::report::finish(&args, &out, v)
+    let n = &resolved.scenario.network;
+    // The simulated proxy's counts, keyed as netem-proxy's report keys them.
+    let network = (!n.up.is_none() || !n.down.is_none()).then(|| {
+        let dir = |i: usize| {
+            let c: ImpairCounts = net_counts[i];
+            json!({"dropped": net_drops[i], "duplicated": c.duplicated,
+                   "corrupted": c.corrupted, "fifo_held": c.fifo_held})
+        };
+        json!({"up": dir(0), "down": dir(1)})
+    });
+    let report = RunReport {
+        controller: serde_json::to_value(&controller)?,
+        network,
+        wall_s: Some(wall_s),
+        speedup: Some(summary.j2 / wall_s.max(1e-9)),
+        ..RunReport::new(
+            "sim",
+            serde_json::to_value(&summary)?,
+            resolved.scenario.clone(),
+            &out,
+        )
+    };
+    crate::report::finish(&args, &resolved, &out, report)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::lab::run_args;
+    use crate::lab::{resolve, scenario};
 
     fn sim(argv: &[&str]) -> SimOutcome {
         let argv: Vec<String> = argv.iter().map(|s| s.to_string()).collect();
-        simulate(&run_args(&argv).unwrap(), None, |_| {}).unwrap()
+        simulate(&resolve(scenario(&argv).unwrap()).unwrap(), |_| {}).unwrap()
     }
 
     #[test]
@@ -177,9 +156,8 @@ mod tests {
         assert!(o.net_drops[0].0["burst_loss"] > 0, "{:?}", o.net_drops);
         assert!(!o.net_drops[1].0.contains_key("burst_loss"));
         assert!(o.net_counts[1].duplicated > 0 && o.net_counts[0].duplicated == 0);
-        let bad = run_args(&["--loss-down".into(), "2".into()]).unwrap();
-        let e = simulate(&bad, None, |_| {}).err().unwrap().to_string();
-        assert!(e.contains("--loss-down"), "{e}");
+        let e = scenario(&["--loss-down".into(), "2".into()]).unwrap_err();
+        assert!(format!("{e:#}").contains("--loss"), "{e:#}");
     }
 
     #[test]
@@ -191,7 +169,6 @@ mod tests {
         assert!(quick.summary.reached_goal && default.summary.reached_goal);
         assert!(quick.summary.resends > 0, "{:?}", quick.summary);
         assert_eq!(default.summary.resends, 0, "{:?}", default.summary);
-        let bad = run_args(&["--resend-initial".into(), "0".into()]).unwrap();
-        assert!(bad.validate().is_err());
+        assert!(scenario(&["--resend-initial".into(), "0".into()]).is_err());
     }
 }

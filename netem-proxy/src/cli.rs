@@ -16,9 +16,7 @@ use std::process::ExitCode;
 use std::time::Duration;
 
 use clap::{Args, Parser, Subcommand};
-use common::rtt::{
-    netem_dist, netem_dist_from_samples, parse_seconds, RttModel, RttSpec, SplitPolicy,
-};
+use common::rtt::{netem_dist, netem_dist_from_samples, parse_seconds, RttModel, RttSpec};
 
 use crate::config::{read_rtt_file, ProxyConfig, ProxyError};
 
@@ -35,7 +33,7 @@ pub struct Cli {
     #[command(subcommand)]
     pub command: Option<Command>,
     #[command(flatten)]
-    pub run: RunArgs,
+    pub run: ServeArgs,
 }
 
 /// Subcommands.
@@ -58,23 +56,15 @@ pub struct RttArgs {
     pub extra_delay: String,
 }
 
-/// Flags of the proxy itself.
+/// Flags of the proxy itself (its I/O), and the scenario (the network it applies).
 #[derive(Debug, Args)]
-pub struct RunArgs {
+pub struct ServeArgs {
     /// Address the plant sends to (port 0 picks a free port; see the `listening on` line).
     #[arg(long, required = true)]
     pub listen: Option<String>,
     /// Address of the controller.
     #[arg(long, required = true)]
     pub upstream: Option<String>,
-    #[command(flatten)]
-    pub rtt: RttArgs,
-    /// How an RTT is shared: uplink | downlink | fraction:F (F on the uplink).
-    #[arg(long, default_value = "uplink")]
-    pub split: String,
-    /// Seed of the RTT model's RNG.
-    #[arg(long, default_value_t = 1)]
-    pub seed: u64,
     /// Write a CSV of applied delays (t_s,dir,flow,delay_s,rtt_s).
     #[arg(long)]
     pub record: Option<PathBuf>,
@@ -84,9 +74,6 @@ pub struct RunArgs {
     /// Maximum concurrent flows (client addresses).
     #[arg(long, default_value_t = 1024)]
     pub max_flows: usize,
-    /// Maximum datagrams waiting for release.
-    #[arg(long, default_value_t = 4096)]
-    pub queue: usize,
     /// Larger datagrams are dropped (bytes, at most 65507).
     #[arg(long, default_value_t = 2048)]
     pub max_datagram: usize,
@@ -115,7 +102,7 @@ pub struct RunArgs {
     #[arg(long)]
     pub no_pm_qos: bool,
     #[command(flatten)]
-    pub impair: crate::impair_args::ImpairArgs,
+    pub scenario: shell::cli::ScenarioArgs,
 }
 
 /// Flags of `export-netem-table`.
@@ -166,32 +153,36 @@ fn rtt_inputs(a: &RttArgs) -> Result<(RttSpec, Option<String>, f64), ProxyError>
     Ok((spec, text, extra))
 }
 
-impl RunArgs {
+impl ServeArgs {
     /// Turn the flags into `(listen address, config, report path)`.
     pub fn to_config(&self) -> Result<(SocketAddr, ProxyConfig, Option<PathBuf>), ProxyError> {
         let listen = resolve("listen", self.listen.as_deref().unwrap_or_default())?;
         let upstream = resolve("upstream", self.upstream.as_deref().unwrap_or_default())?;
-        let (rtt, rtt_text, extra_delay) = rtt_inputs(&self.rtt)?;
+        let net = self
+            .scenario
+            .resolve()
+            .map_err(|e| ProxyError::Config(format!("{e:#}")))?
+            .network_config();
         let idle = parse_seconds(&self.idle_timeout)
             .map_err(|e| ProxyError::Config(format!("--idle-timeout: {e}")))?;
         let cfg = ProxyConfig {
             upstream,
-            rtt,
-            rtt_text,
-            extra_delay,
-            split: SplitPolicy::parse(&self.split).map_err(cfg_err)?,
-            seed: self.seed,
+            rtt: net.rtt,
+            rtt_text: net.rtt_text,
+            extra_delay: net.extra_delay,
+            split: net.split,
+            seed: net.seed,
             record: self.record.clone(),
             max_flows: self.max_flows,
-            queue: self.queue,
+            queue: net.queue,
             max_datagram: self.max_datagram,
             idle_timeout: Duration::from_secs_f64(idle),
             spin_margin: Duration::from_micros(self.spin_us),
             linger: Duration::from_micros(self.linger_us),
             warm_lead: Duration::from_micros(self.warm_up_us),
             realtime: !self.no_realtime,
-            impair_up: self.impair.for_dir(common::rtt::Dir::Up)?,
-            impair_down: self.impair.for_dir(common::rtt::Dir::Down)?,
+            impair_up: net.up,
+            impair_down: net.down,
         };
         cfg.validate()?;
         Ok((listen, cfg, self.report_json.clone()))
@@ -308,7 +299,7 @@ fn init_tracing() {
         .try_init();
 }
 
-fn serve(args: &RunArgs) -> Result<(), ProxyError> {
+fn serve(args: &ServeArgs) -> Result<(), ProxyError> {
     let (listen, cfg, report_path) = args.to_config()?;
     let prepared = crate::prepare(cfg)?;
     let _pm_qos = shell::pm_qos::hold_unless(args.no_pm_qos, "netem-proxy");
@@ -356,8 +347,22 @@ fn serve(args: &RunArgs) -> Result<(), ProxyError> {
         crate::run_prepared(socket, prepared, shutdown).await
     })?;
     if let (Some(mut f), Some(p)) = (report_file, report_path.as_ref()) {
-        let json = serde_json::to_string_pretty(&report)
-            .map_err(|e| ProxyError::Io(format!("report: {e}")))?;
+        // The report, and the scenario this proxy ran, as it understood it.
+        let scenario = args
+            .scenario
+            .scenario()
+            .map_err(|e| ProxyError::Config(format!("{e:#}")))?;
+        let mut v =
+            serde_json::to_value(&report).map_err(|e| ProxyError::Io(format!("report: {e}")))?;
+        if let serde_json::Value::Object(m) = &mut v {
+            m.insert(
+                "scenario".into(),
+                serde_json::to_value(&scenario)
+                    .map_err(|e| ProxyError::Io(format!("report: {e}")))?,
+            );
+        }
+        let json =
+            serde_json::to_string_pretty(&v).map_err(|e| ProxyError::Io(format!("report: {e}")))?;
         f.write_all(json.as_bytes())
             .and_then(|_| f.write_all(b"\n"))
             .map_err(|e| {
@@ -371,6 +376,7 @@ fn serve(args: &RunArgs) -> Result<(), ProxyError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use common::rtt::SplitPolicy;
 
     fn parse(args: &[&str]) -> Result<Cli, clap::Error> {
         Cli::try_parse_from(std::iter::once("netem-proxy").chain(args.iter().copied()))
@@ -422,9 +428,12 @@ mod tests {
         ] {
             let mut a = vec!["--listen", "127.0.0.1:0", "--upstream", "127.0.0.1:1"];
             a.extend(bad.iter());
-            let e = parse(&a).unwrap().run.to_config().unwrap_err();
-            assert_eq!(e.exit_code(), 2, "{bad:?}");
-            assert!(!e.to_string().contains('\n'));
+            // Rejected by the parser (a value of the wrong form) or by the validation.
+            if let Ok(cli) = parse(&a) {
+                let e = cli.run.to_config().unwrap_err();
+                assert_eq!(e.exit_code(), 2, "{bad:?}");
+                assert!(!e.to_string().contains('\n'));
+            }
         }
         let e = parse(&["--listen", "nowhere", "--upstream", "127.0.0.1:1"])
             .unwrap()

@@ -10,7 +10,6 @@
 //! * [`core`]: the per-datagram decisions and counters of the datapath, no I/O.
 //! * [`epoll`]: the Linux primitives it uses (batched UDP I/O is [`shell::mmsg`] and
 //!   real-time scheduling [`shell::sched`], shared with the controller and the plant fleet).
-//! * [`impair_args`]: the impairment flags (`--loss`, `--gilbert`, ...).
 //! * [`flows`]: the bounded NAT-like flow table (one upstream socket per client).
 //! * [`record`]: the `--record` CSV of applied delays.
 //! * [`report`]: [`ProxyReport`], the JSON report.
@@ -25,7 +24,6 @@ pub mod core;
 pub mod datapath;
 pub mod epoll;
 pub mod flows;
-pub mod impair_args;
 pub mod proxy;
 pub mod record;
 pub mod report;

@@ -2,8 +2,7 @@
 
 use anyhow::Context;
 use clap::Parser;
-use common::cost::CostWeights;
-use common::plant_core::{PlantConfig, DEFAULT_WEIGHTS};
+use shell::cli::ScenarioArgs;
 use shell::exit::config_err;
 use std::io::Write;
 use std::net::SocketAddr;
@@ -20,41 +19,12 @@ struct Cli {
     /// Local address to bind.
     #[arg(long, default_value = "0.0.0.0:0")]
     bind: SocketAddr,
-    /// Sampling period T (s).
-    #[arg(long, default_value_t = 0.010)]
-    period: f64,
-    /// Path the ground truth is scored against and the robot starts on: builtin name
-    /// (ispace, turn90, halfcircle) or a path file.
-    #[arg(long, default_value = "ispace")]
-    path: String,
-    /// Robot parameters: `ana2` or a robot TOML file.
-    #[arg(long)]
-    robot: Option<String>,
     /// Plant id carried in every packet.
     #[arg(long, default_value_t = 1)]
     id: u32,
     /// Session epoch (default: derived from the time and the process id).
     #[arg(long)]
     epoch: Option<u64>,
-    /// Stop the robot when no command has been applied for this long (s).
-    #[arg(long, default_value_t = 1.0)]
-    watchdog: f64,
-    /// Resend timeout before any RTT is known (s); after the first RTT it is derived from
-    /// the measured RTTs (srtt + 4 rttvar, at least 1.25 srtt, within 50 ms..1 s).
-    #[arg(long, default_value_t = 1.0)]
-    resend_initial: f64,
-    /// Give up after this long (s).
-    #[arg(long, default_value_t = 300.0)]
-    max_time: f64,
-    /// Arrival radius at the end of the path (m).
-    #[arg(long, default_value_t = 0.05)]
-    goal_radius: f64,
-    /// Add the iSpace camera noise to the measured pose, seeded.
-    #[arg(long)]
-    noise_seed: Option<u64>,
-    /// Cost weights `w1,w2` for J (default: normalised on the builtin path).
-    #[arg(long)]
-    weights: Option<String>,
     /// Write the ground-truth trajectory CSV here.
     #[arg(long)]
     csv: Option<std::path::PathBuf>,
@@ -64,12 +34,6 @@ struct Cli {
     /// Print `progress {json}` lines on stdout every this many seconds.
     #[arg(long)]
     progress: Option<f64>,
-    /// Label recorded in the summary: the controller's middleware.
-    #[arg(long, default_value = "")]
-    middleware_label: String,
-    /// Label recorded in the summary: the network's RTT model.
-    #[arg(long, default_value = "")]
-    rtt_label: String,
     /// Sampling timer: `precise` (timerfd, then a short spin; the default for one plant) or
     /// `tokio` (1 ms wheel; the default for a fleet).
     #[arg(long)]
@@ -100,10 +64,8 @@ struct Cli {
     /// `recvmmsg`/`sendmmsg` (default: one socket per plant, on tokio tasks).
     #[arg(long)]
     fleet_sockets: Option<usize>,
-    /// Shared key file: authenticate every packet with HMAC-SHA256 (the controller needs
-    /// the same file).
-    #[arg(long)]
-    key_file: Option<std::path::PathBuf>,
+    #[command(flatten)]
+    scenario: ScenarioArgs,
 }
 
 fn main() -> ExitCode {
@@ -115,31 +77,6 @@ fn main() -> ExitCode {
     shell::exit::report("plant", real_main(cli))
 }
 
-fn parse_weights(s: &str) -> anyhow::Result<CostWeights> {
-    let parts: Vec<f64> = s
-        .split(',')
-        .map(|p| p.trim().parse::<f64>())
-        .collect::<Result<_, _>>()
-        .map_err(|e| config_err(format!("--weights {s}"), e))?;
-    match parts[..] {
-        [w1, w2] if w1.is_finite() && w2.is_finite() && w1 >= 0.0 && w2 >= 0.0 => {
-            Ok(CostWeights { w1, w2 })
-        }
-        _ => Err(config_err(
-            format!("--weights {s}"),
-            "expected two non-negative numbers w1,w2",
-        )),
-    }
-}
-
-fn positive(name: &str, v: f64) -> anyhow::Result<f64> {
-    if v.is_finite() && v > 0.0 {
-        Ok(v)
-    } else {
-        Err(config_err(name, format!("{v} must be a positive number")))
-    }
-}
-
 fn real_main(cli: Cli) -> anyhow::Result<()> {
     if cli.fleet.is_some() && cli.csv.is_some() {
         return Err(config_err(
@@ -147,34 +84,13 @@ fn real_main(cli: Cli) -> anyhow::Result<()> {
             "not available with --fleet (one summary for the fleet)",
         ));
     }
-    let path = shell::load::path(&cli.path)?;
-    let robot = shell::load::robot(cli.robot.as_deref())?;
+    let resolved = cli.scenario.resolve()?;
+    let path = (*resolved.path).clone();
+    let robot = resolved.robot.clone();
     let controller = resolve(&cli.controller)?;
-    let weights = match &cli.weights {
-        Some(s) => parse_weights(s)?,
-        None => DEFAULT_WEIGHTS,
-    };
-    let period = positive("--period", cli.period)?;
-    if period > 1.0 {
-        return Err(config_err(
-            "--period",
-            format!("{period} s is longer than 1 s"),
-        ));
-    }
-    let key = cli.key_file.as_deref().map(shell::load::key).transpose()?;
-    let core = PlantConfig {
-        key,
-        plant_id: cli.id,
-        epoch: cli.epoch.unwrap_or_else(default_epoch),
-        period,
-        watchdog: positive("--watchdog", cli.watchdog)?,
-        rto_initial: positive("--resend-initial", cli.resend_initial)?,
-        max_time: positive("--max-time", cli.max_time)?,
-        goal_radius: positive("--goal-radius", cli.goal_radius)?,
-        noise_seed: cli.noise_seed,
-        weights,
-        ..PlantConfig::default()
-    };
+    let mut core = resolved.plant_config();
+    core.plant_id = cli.id;
+    core.epoch = cli.epoch.unwrap_or_else(default_epoch);
     let csv: Option<Box<dyn Write + Send>> = match &cli.csv {
         Some(p) => Some(Box::new(std::io::BufWriter::new(
             std::fs::File::create(p)
@@ -287,8 +203,8 @@ fn real_main(cli: Cli) -> anyhow::Result<()> {
         };
         plant::run_timed(socket, run, shutdown).await
     })?;
-    summary.middleware = cli.middleware_label;
-    summary.rtt_model = cli.rtt_label;
+    summary.middleware = resolved.scenario.controller.middleware.to_string();
+    summary.rtt_model = resolved.scenario.network.rtt_label();
     tracing::info!(
         reached_goal = summary.reached_goal,
         j1 = summary.j1,
@@ -312,6 +228,8 @@ fn real_main(cli: Cli) -> anyhow::Result<()> {
             m.extend(t);
             m.insert("cpu_s".into(), plant::process_cpu_s().into());
             m.insert("wall_s".into(), wall.elapsed().as_secs_f64().into());
+            // The scenario this plant ran, as it understood it.
+            m.insert("scenario".into(), serde_json::to_value(&resolved.scenario)?);
         }
         let text = serde_json::to_string_pretty(&v)?;
         std::fs::write(p, text).with_context(|| format!("writing {}", p.display()))?;

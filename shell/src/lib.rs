@@ -3,11 +3,11 @@
 //! shutdown signals, tracing setup, reading path and robot files, and the exit-code policy
 //! (bad configuration: one error line on stderr and exit code 2).
 
+pub mod cli;
 pub mod clock;
 pub mod exit;
 pub mod load;
 pub mod mmsg;
-pub mod options;
 pub mod pm_qos;
 pub mod sched;
 pub mod signal;

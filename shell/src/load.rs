@@ -63,3 +63,10 @@ pub fn key(file: &std::path::Path) -> anyhow::Result<std::sync::Arc<common::auth
     let key = common::auth::Key::from_file_bytes(&bytes).map_err(|e| config_err(&what, e))?;
     Ok(std::sync::Arc::new(key))
 }
+
+/// Read the files `scenario` names (path, robot, key, RTT law) and derive every role's
+/// configuration from it; a bad setting or file is a configuration error (exit code 2).
+pub fn resolve(scenario: common::scenario::Scenario) -> anyhow::Result<common::scenario::Resolved> {
+    let mut read = |name: &str| std::fs::read(name).map_err(|e| e.to_string());
+    common::scenario::Resolved::new(scenario, &mut read).map_err(|e| config_err("scenario", e))
+}

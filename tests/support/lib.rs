@@ -60,8 +60,18 @@ pub fn scratch(test: &str) -> PathBuf {
 
 /// Run `ispace run ARGS --out DIR --quiet` and return its summary JSON.
 pub fn ispace_run(dir: &Path, args: &[&str]) -> Value {
+    ispace("run", dir, args)
+}
+
+/// Run `ispace sim ARGS --out DIR --quiet` and return its summary JSON.
+pub fn ispace_sim(dir: &Path, args: &[&str]) -> Value {
+    ispace("sim", dir, args)
+}
+
+/// Run `ispace CMD ARGS --out DIR --quiet` and return its summary JSON.
+pub fn ispace(cmd: &str, dir: &Path, args: &[&str]) -> Value {
     let out = Command::new(bin("ispace"))
-        .arg("run")
+        .arg(cmd)
         .args(args)
         .arg("--out")
         .arg(dir)
@@ -71,7 +81,7 @@ pub fn ispace_run(dir: &Path, args: &[&str]) -> Value {
         .expect("running ispace");
     assert!(
         out.status.success(),
-        "ispace run {args:?} failed: {}\n{}",
+        "ispace {cmd} {args:?} failed: {}\n{}",
         out.status,
         String::from_utf8_lossy(&out.stderr)
     );

@@ -122,7 +122,8 @@ impl fmt::Display for GainTable {
 }
 
 /// Where the FP takes the robot's velocity from while predicting.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum FpSource {
     /// The command the robot is applying (the dissertation's FP).
     Reference,

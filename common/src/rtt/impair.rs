@@ -25,21 +25,28 @@ use std::collections::VecDeque;
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use super::{Dir, RttError};
 
 /// Gilbert-Elliott bursty-loss parameters (all probabilities in `[0, 1]`).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Gilbert {
     /// P(good -> bad) per datagram.
     pub p: f64,
     /// P(bad -> good) per datagram.
     pub r: f64,
     /// Loss probability in the bad state (default 1).
+    #[serde(default = "one")]
     pub h: f64,
     /// Loss probability in the good state (default 0).
+    #[serde(default)]
     pub k: f64,
+}
+
+fn one() -> f64 {
+    1.0
 }
 
 impl Gilbert {
@@ -83,14 +90,21 @@ impl Gilbert {
 }
 
 /// A rate limit: `bytes_per_s` with at most `queue` datagrams waiting.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct RateLimit {
     pub bytes_per_s: f64,
     pub queue: usize,
 }
 
+impl RateLimit {
+    /// Most datagrams waiting to be serialised, unless set.
+    pub const DEFAULT_QUEUE: usize = 64;
+}
+
 /// The impairments of one direction. The default impairs nothing.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct DirImpairments {
     /// Independent loss probability.
     pub loss: f64,

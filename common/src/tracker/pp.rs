@@ -11,7 +11,8 @@ use crate::geom::Pose;
 use crate::path::Path;
 
 /// Pure Pursuit parameters: fixed look-ahead `d0` (m) and constant speed (m/s).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct PpParams {
     pub d0: f64,
     pub speed: f64,

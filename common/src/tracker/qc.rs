@@ -21,7 +21,8 @@ pub const A_MAX: f64 = 1.0e4;
 
 /// QC parameters: speed gain `alpha` and look-ahead law `d0 = d_max / (1 + beta |A|)`,
 /// `d0 >= d_min`.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct QcParams {
     pub alpha: f64,
     pub d_max: f64,

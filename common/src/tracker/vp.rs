@@ -33,7 +33,8 @@ pub const KAPPA_MAX: f64 = 2.0 * super::A_MAX;
 /// Vector Pursuit parameters: look-ahead `d0` (m), constant speed (m/s) and the gain `k`
 /// (ratio of the rotation screw's correction time to the translation screw's; `> 1`,
 /// `+inf` = Pure Pursuit).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct VpParams {
     pub d0: f64,
     pub speed: f64,

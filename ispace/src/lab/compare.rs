@@ -5,7 +5,7 @@
 //! dissertation's values (spec section 7). Every row is the mean over `--seeds` seeds of
 //! the delay model; the figures and trajectory CSVs are of the first seed.
 
-use super::{fig, pool, run_args, write, Common};
+use super::{fig, pool, resolve, scenario, write, write_scenario, Common};
 use crate::sim::simulate;
 use common::plant_core::{PlantSummary, TrajectoryRow};
 use std::fmt::Write as _;
@@ -207,11 +207,15 @@ pub fn main(args: Args) -> anyhow::Result<()> {
         .map(String::from)
         .collect();
     let seeds = args.seeds.max(1);
-    // Validate every row's options before starting.
-    for r in ROWS {
-        let mut a: Vec<String> = r.args.iter().map(|s| s.to_string()).collect();
+    // Every row is a patch of the default scenario: validate each before starting.
+    let patch = |row: usize, seed: u64| -> Vec<String> {
+        let mut a: Vec<String> = ROWS[row].args.iter().map(|s| s.to_string()).collect();
         a.extend(extra.iter().cloned());
-        run_args(&a)?.validate()?;
+        a.extend(["--seed".into(), seed.to_string()]);
+        a
+    };
+    for row in 0..ROWS.len() {
+        resolve(scenario(&patch(row, args.common.seed))?)?;
     }
     let jobs: Vec<Job> = (0..ROWS.len())
         .flat_map(|row| {
@@ -228,13 +232,10 @@ pub fn main(args: Args) -> anyhow::Result<()> {
         args.common.threads(),
         args.common.quiet,
         |job| {
-            let mut a: Vec<String> = ROWS[job.row].args.iter().map(|s| s.to_string()).collect();
-            a.extend(extra.iter().cloned());
-            a.extend(["--seed".into(), job.seed.to_string()]);
-            let ra = run_args(&a)?;
+            let ra = resolve(scenario(&patch(job.row, job.seed))?)?;
             let keep = job.seed == first_seed;
             let mut rows = Vec::new();
-            let o = simulate(&ra, None, |r| {
+            let o = simulate(&ra, |r| {
                 if keep {
                     rows.push(*r)
                 }
@@ -266,7 +267,9 @@ pub fn main(args: Args) -> anyhow::Result<()> {
     );
     let _ = writeln!(
         md,
-        "| set | run | J1 (m s) | J2 (s) | J | J std | published J1 | published J2 | published J |"
+        "Each row's scenario (first seed) is `scenarios/run_NN_*.toml`: `ispace sim --scenario FILE` \
+         replays it, `ispace run --scenario FILE` runs it over real UDP.\n\n\
+         | set | run | J1 (m s) | J2 (s) | J | J std | published J1 | published J2 | published J |"
     );
     let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|");
     let (mut sim_s, mut wall_s) = (0.0, 0.0);
@@ -290,6 +293,8 @@ pub fn main(args: Args) -> anyhow::Result<()> {
         let (rtt, _) = col(|s| s.rtt_mean_s);
         let all_goal = runs.iter().all(|d| d.summary.reached_goal);
         let name = format!("run_{:02}_{}", i + 1, slug(r.label));
+        // The row's scenario at its first seed: `ispace sim --scenario` replays that run.
+        write_scenario(&out, &name, &scenario(&patch(i, first_seed))?)?;
         if let Some(rows) = runs.iter().find_map(|d| d.rows.as_ref()) {
             let s = &runs[0].summary;
             let title = format!(

@@ -4,7 +4,7 @@
 //! FP as in the dissertation unless `--fp-source` says otherwise); `T_UGV` (50 % step rise,
 //! `common::ugv::response_time`) over M and K_m; and J1, J2 over (T_UGV, tau) as contours.
 
-use super::{parse_list, pool, run_args, write, Common};
+use super::{parse_list, pool, resolve, scenario, write, Common};
 use crate::plot::{heatmap, Grid};
 use common::ugv::{response_time, UgvParams};
 use std::fmt::Write as _;
@@ -76,7 +76,9 @@ fn run(job: &Job, fp_source: &str) -> anyhow::Result<(f64, f64, bool)> {
     let robot = UgvParams::ana2()
         .with_mass(job.m)
         .with_motor_constant(job.km);
-    let o = crate::sim::simulate(&run_args(&args)?, Some(&robot), |_| {})?;
+    let mut s = scenario(&args)?;
+    s.robot = common::scenario::RobotSource::Params(robot);
+    let o = crate::sim::simulate(&resolve(s)?, |_| {})?;
     Ok((o.summary.j1, o.summary.j2, o.summary.reached_goal))
 }
 

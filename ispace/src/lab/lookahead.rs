@@ -1,13 +1,12 @@
 //! The look-ahead validation sweep `ispace lab tune` runs for PP and for QC: full-robot
 //! runs on the `halfcircle` path with no delay, each look-ahead once without camera noise
 //! and over [`SEEDS`] noisy seeds, and the cost-curve figure with the tuned value marked.
-//! The runs are `ispace sim` runs ([`crate::sim::simulate_with`]); the tracker flags and
-//! any configuration no flag reaches come from the caller.
+//! The runs are `ispace sim` runs ([`crate::sim::simulate`]) of a scenario patch; the
+//! tracker's flags come from the caller.
 
-use super::{pool, run_args};
+use super::{pool, resolve, scenario};
 use crate::plot::{Figure, Panel, Series};
-use crate::run::RunArgs;
-use common::controller_core::ControllerConfig;
+use common::scenario::Scenario;
 use serde::Serialize;
 
 /// Camera-noise seeds averaged per look-ahead.
@@ -30,7 +29,7 @@ pub fn halfcircle_args(
     period: f64,
     seed: u64,
     noise: bool,
-) -> anyhow::Result<RunArgs> {
+) -> anyhow::Result<Scenario> {
     let mut argv: Vec<String> = ["--path", "halfcircle"]
         .iter()
         .map(|s| s.to_string())
@@ -48,16 +47,12 @@ pub fn halfcircle_args(
     if noise {
         argv.push("--noise".into());
     }
-    run_args(&argv)
+    scenario(&argv)
 }
 
-/// One run: `(J1, reached goal)`, with `configure` applied to the controller's
-/// configuration.
-pub fn run(
-    args: &RunArgs,
-    configure: impl FnOnce(&mut ControllerConfig),
-) -> anyhow::Result<(f64, bool)> {
-    let o = crate::sim::simulate_with(args, None, configure, |_| {})?;
+/// One run: `(J1, reached goal)`.
+pub fn run(s: Scenario) -> anyhow::Result<(f64, bool)> {
+    let o = crate::sim::simulate(&resolve(s)?, |_| {})?;
     Ok((o.summary.j1, o.summary.reached_goal))
 }
 

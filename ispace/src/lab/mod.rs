@@ -15,8 +15,9 @@ pub mod speed;
 pub mod tune;
 pub mod tune_qc;
 
-use crate::run::RunArgs;
 use clap::{Args, Parser, Subcommand};
+use common::scenario::{Resolved, Scenario};
+use shell::cli::ScenarioArgs;
 use shell::exit::config_err;
 use std::path::{Path as FsPath, PathBuf};
 
@@ -88,21 +89,40 @@ pub fn main(cmd: LabCmd) -> anyhow::Result<()> {
 }
 
 #[derive(Parser)]
-struct SimCli {
+struct PatchCli {
     #[command(flatten)]
-    run: RunArgs,
+    scenario: ScenarioArgs,
 }
 
-/// `ispace sim` options from an argument list (so the lab runs exactly what `ispace sim`
-/// with those options runs, defaults included).
-pub fn run_args(args: &[String]) -> anyhow::Result<RunArgs> {
-    let argv = std::iter::once("sim".to_string()).chain(args.iter().cloned());
-    SimCli::try_parse_from(argv).map(|c| c.run).map_err(|e| {
+/// A lab run: the default scenario with a patch applied, written as the flags of
+/// `ispace sim` (so the lab runs exactly what `ispace sim` with those flags runs), validated.
+pub fn scenario(patch: &[String]) -> anyhow::Result<Scenario> {
+    let argv = std::iter::once("sim".to_string()).chain(patch.iter().cloned());
+    let cli = PatchCli::try_parse_from(argv).map_err(|e| {
         config_err(
             "lab",
             e.to_string().lines().next().unwrap_or("").to_string(),
         )
-    })
+    })?;
+    cli.scenario.scenario()
+}
+
+/// A scenario with its files read.
+pub fn resolve(s: Scenario) -> anyhow::Result<Resolved> {
+    shell::load::resolve(s)
+}
+
+/// Write the scenario of a reported row as `dir/scenarios/<name>.toml`, so the row can be
+/// run alone (`ispace sim --scenario FILE`, `ispace run --scenario FILE`).
+pub fn write_scenario(dir: &FsPath, name: &str, s: &Scenario) -> anyhow::Result<PathBuf> {
+    let sub = dir.join("scenarios");
+    std::fs::create_dir_all(&sub)
+        .map_err(|e| anyhow::anyhow!("creating {}: {e}", sub.display()))?;
+    let mut s = s.clone();
+    crate::run::absolute_files(&mut s);
+    let p = sub.join(format!("{name}.toml"));
+    std::fs::write(&p, s.to_toml()).map_err(|e| anyhow::anyhow!("writing {}: {e}", p.display()))?;
+    Ok(p)
 }
 
 /// Print to stdout; a closed pipe (`| head`) ends the output quietly ([`crate::out`]).
@@ -181,10 +201,13 @@ mod tests {
     }
 
     #[test]
-    fn run_args_take_sim_defaults() {
-        let a = run_args(&["--middleware".into(), "none".into()]).unwrap();
-        assert_eq!(a.rtt, "builtin:ispace");
-        assert_eq!(a.ctrl.middleware, "none");
-        assert!(run_args(&["--bogus".into()]).is_err());
+    fn patches_apply_onto_the_default_scenario() {
+        let a = scenario(&["--middleware".into(), "none".into()]).unwrap();
+        assert_eq!(a.network.rtt, common::rtt::RttSpec::BuiltinIspace);
+        assert_eq!(
+            a.controller.middleware,
+            common::scenario::MiddlewareKind::None
+        );
+        assert!(scenario(&["--bogus".into()]).is_err());
     }
 }

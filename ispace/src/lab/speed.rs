@@ -4,7 +4,7 @@
 //! simulated time in 10 ms ticks, no controller, network or cost), so the ratio shows what
 //! the loop around the physics costs.
 
-use super::{run_args, Common};
+use super::{resolve, scenario, Common};
 use crate::out::outln;
 use common::geom::{Command, Pose};
 use common::ugv::{Ugv, UgvParams};
@@ -46,12 +46,12 @@ pub fn main(a: Args) -> anyhow::Result<()> {
     for (label, args) in configs {
         let mut a2: Vec<String> = args.iter().map(|s| s.to_string()).collect();
         a2.extend(["--seed".into(), a.common.seed.to_string()]);
-        let ra = run_args(&a2)?;
+        let ra = resolve(scenario(&a2)?)?;
         let mut walls = Vec::new();
         let mut sim_s = 0.0;
         for _ in 0..reps {
             let t = Instant::now();
-            let o = crate::sim::simulate(&ra, None, |_| {})?;
+            let o = crate::sim::simulate(&ra, |_| {})?;
             walls.push(t.elapsed().as_secs_f64());
             sim_s = o.summary.j2;
         }

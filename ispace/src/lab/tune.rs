@@ -317,8 +317,12 @@ fn validate_fixed(
         a.common.threads(),
         a.common.quiet,
         |d0, noise, seed| {
-            let args = lookahead::halfcircle_args(&tracker(d0), period, seed, noise)?;
-            lookahead::run(&args, |_| {})
+            lookahead::run(lookahead::halfcircle_args(
+                &tracker(d0),
+                period,
+                seed,
+                noise,
+            )?)
         },
     )?;
     let mut csv = String::from("d0,j1_clean,j1_noise_mean,reached_all\n");

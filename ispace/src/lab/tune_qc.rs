@@ -10,7 +10,6 @@ use super::tune::Args;
 use super::{parse_list, write};
 use common::analysis::ae::{best_d0_lag, fit_dmax_beta, Algorithm, DmaxBeta};
 use common::analysis::ae_lag::Lag;
-use common::controller_core::TrackerKind;
 use common::tracker::QcParams;
 use serde::Serialize;
 use std::fmt::Write as _;
@@ -44,13 +43,17 @@ pub fn tuned(r_path: &[f64], eps_e: f64, lag: Option<Lag>) -> Option<DmaxBeta> {
 
 /// One full-robot run of QC with `params` on the halfcircle; `(J1, reached goal)`.
 pub fn run(params: QcParams, noise: bool, seed: u64) -> anyhow::Result<(f64, bool)> {
-    let tracker: Vec<String> = ["--tracker", "qc", "--alpha", &params.alpha.to_string()]
-        .iter()
-        .map(|s| s.to_string())
-        .collect();
-    let args = lookahead::halfcircle_args(&tracker, PERIOD, seed, noise)?;
-    // d_min and beta have no flag: set the whole QC law in the configuration.
-    lookahead::run(&args, |c| c.tracker = TrackerKind::Qc(params))
+    let tracker: Vec<String> = [
+        ("--tracker", "qc".to_string()),
+        ("--alpha", params.alpha.to_string()),
+        ("--qc-d-max", params.d_max.to_string()),
+        ("--qc-d-min", params.d_min.to_string()),
+        ("--qc-beta", params.beta.to_string()),
+    ]
+    .into_iter()
+    .flat_map(|(f, v)| [f.to_string(), v])
+    .collect();
+    lookahead::run(lookahead::halfcircle_args(&tracker, PERIOD, seed, noise)?)
 }
 
 /// QC over `d_maxes` with `beta`, `d_min` of `law` (`d_min` capped at each `d_max`), one

@@ -1,0 +1,495 @@
+//! [`Scenario`]: everything that defines a run, in one typed value.
+//!
+//! A scenario names the path and the robot, the plant's settings (sampling period, watchdog,
+//! resend timeout, time limit, camera noise, cost weights), the controller's (tracker and
+//! its parameters, middleware, GSM settings, sessions), the network's (RTT law, split, extra
+//! delay, impairments per direction, queue) and the shared key file. Every default is
+//! declared once, in the `Default` impls below; [`Scenario::validate`] checks every value
+//! once; [`Scenario::from_toml`] / [`Scenario::to_toml`] read and write scenario files.
+//!
+//! A role's configuration is derived from the scenario, never rebuilt by hand: after
+//! [`Resolved::new`] (the path, robot, key and RTT files read by the caller), use
+//! [`Resolved::plant_config`], [`Resolved::controller_config`] and
+//! [`Resolved::network_config`]. So a setting shared by two roles (the path, the robot, the
+//! goal radius, the key) cannot reach one and not the other. See docs/ARCHITECTURE.md.
+
+mod resolve;
+pub mod text;
+
+pub use resolve::{load_path, NetworkConfig, ReadFile, Resolved};
+
+use crate::cost::CostWeights;
+use crate::gsm::{FpSource, GainTable};
+use crate::rtt::{DirImpairments, RttSpec, SplitPolicy, MAX_RTT_S};
+use crate::tracker::{PpParams, QcParams, VpParams};
+use crate::ugv::UgvParams;
+use serde::{Deserialize, Serialize};
+use std::fmt;
+
+/// A scenario setting that failed validation or a scenario file that did not parse. The
+/// message names the command-line flag and the scenario key.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{0}")]
+pub struct ScenarioError(pub String);
+
+fn err(flag: &str, key: &str, msg: impl fmt::Display) -> ScenarioError {
+    ScenarioError(format!("{flag} ({key}): {msg}"))
+}
+
+/// One run: path, robot, plant, controller, network and key.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Scenario {
+    /// Path to track and score against: a builtin name (`ispace`, `turn90`, `halfcircle`)
+    /// or a path file (docs/PATHS.md). The plant starts at its start pose.
+    pub path: String,
+    /// Seed of the delay law and the impairments (and of the camera noise).
+    pub seed: u64,
+    /// Arrival radius at the end of the path (m): the plant's goal check and the
+    /// controller's `FLAG_DONE`.
+    pub goal_radius: f64,
+    /// Shared key file: plant and controller authenticate every packet (docs/PROTOCOL.md).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub key_file: Option<String>,
+    /// The robot: `ana2`, a robot TOML file, or its parameters inline (docs/UGV.md).
+    pub robot: RobotSource,
+    pub plant: PlantSettings,
+    pub controller: ControllerSettings,
+    pub network: NetworkSettings,
+}
+
+impl Default for Scenario {
+    fn default() -> Self {
+        Self {
+            path: "ispace".into(),
+            seed: 1,
+            goal_radius: 0.05,
+            key_file: None,
+            robot: RobotSource::default(),
+            plant: PlantSettings::default(),
+            controller: ControllerSettings::default(),
+            network: NetworkSettings::default(),
+        }
+    }
+}
+
+/// Where the robot's parameters come from.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum RobotSource {
+    /// `ana2` (the builtin Ana2) or the name of a robot TOML file.
+    Named(String),
+    /// The parameters themselves (missing ones are Ana2's).
+    Params(UgvParams),
+}
+
+impl Default for RobotSource {
+    fn default() -> Self {
+        RobotSource::Named("ana2".into())
+    }
+}
+
+impl RobotSource {
+    /// The file to read, if the robot is neither builtin nor inline.
+    pub fn file(&self) -> Option<&str> {
+        match self {
+            RobotSource::Named(n) if n != "ana2" && n != "builtin:ana2" => Some(n),
+            _ => None,
+        }
+    }
+}
+
+/// The plant's settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PlantSettings {
+    /// Sampling period T (s), in (0, 1].
+    pub period: f64,
+    /// Stop the robot when no command has been applied for this long (s).
+    pub watchdog: f64,
+    /// Resend timeout before any RTT is known (s); afterwards it is derived from the
+    /// measured RTTs.
+    pub resend_initial: f64,
+    /// Give up after this long (s).
+    pub max_time: f64,
+    /// Add the iSpace camera noise to the measured pose (seeded by [`Scenario::seed`]).
+    pub noise: bool,
+    /// Cost weights of J (default: normalised on the builtin path's no-delay run).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub weights: Option<CostWeights>,
+}
+
+impl Default for PlantSettings {
+    fn default() -> Self {
+        Self {
+            period: 0.010,
+            watchdog: 1.0,
+            resend_initial: 1.0,
+            max_time: 300.0,
+            noise: false,
+            weights: None,
+        }
+    }
+}
+
+/// The middleware between the network and the tracker (docs/GSM.md).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum MiddlewareKind {
+    /// No compensation.
+    #[serde(rename = "none")]
+    None,
+    /// The dissertation's Gain Scheduler Middleware: NTE, feedback preprocessor, gain
+    /// scheduler.
+    #[serde(rename = "gsm")]
+    Gsm,
+    /// The GSM with the model-based FP (the full robot model run forward over the delay)
+    /// and the look-ahead GS.
+    #[serde(rename = "gsm+")]
+    GsmPlus,
+    /// NTE and gain scheduler only.
+    #[serde(rename = "gs")]
+    Gs,
+    /// NTE and feedback preprocessor only.
+    #[serde(rename = "fp")]
+    Fp,
+}
+
+impl MiddlewareKind {
+    pub const ALL: [MiddlewareKind; 5] = [
+        MiddlewareKind::None,
+        MiddlewareKind::Gsm,
+        MiddlewareKind::GsmPlus,
+        MiddlewareKind::Gs,
+        MiddlewareKind::Fp,
+    ];
+
+    /// The name used on the command line, in scenario files and in summaries.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            MiddlewareKind::None => "none",
+            MiddlewareKind::Gsm => "gsm",
+            MiddlewareKind::GsmPlus => "gsm+",
+            MiddlewareKind::Gs => "gs",
+            MiddlewareKind::Fp => "fp",
+        }
+    }
+}
+
+impl fmt::Display for MiddlewareKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl std::str::FromStr for MiddlewareKind {
+    type Err = ScenarioError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let lower = s.trim().to_ascii_lowercase();
+        Self::ALL
+            .into_iter()
+            .find(|m| m.as_str() == lower)
+            .ok_or_else(|| {
+                let names: Vec<&str> = Self::ALL.iter().map(|m| m.as_str()).collect();
+                ScenarioError(format!(
+                    "unknown middleware `{s}` (known: {})",
+                    names.join(", ")
+                ))
+            })
+    }
+}
+
+/// Which path tracker the controller runs (docs/TRACKERS.md).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum TrackerName {
+    /// Quadratic Curve.
+    Qc,
+    /// Pure Pursuit.
+    Pp,
+    /// Vector Pursuit.
+    Vp,
+}
+
+/// The tracker and the parameters of each tracker (only `kind`'s are used).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TrackerSettings {
+    pub kind: TrackerName,
+    pub qc: QcParams,
+    pub pp: PpParams,
+    pub vp: VpParams,
+}
+
+impl Default for TrackerSettings {
+    fn default() -> Self {
+        Self {
+            kind: TrackerName::Qc,
+            qc: QcParams::chapter5(),
+            pp: PpParams {
+                d0: 0.15,
+                speed: 0.2,
+            },
+            vp: VpParams {
+                d0: 0.15,
+                speed: 0.2,
+                k: VpParams::DEFAULT_K,
+            },
+        }
+    }
+}
+
+/// The controller's settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ControllerSettings {
+    pub middleware: MiddlewareKind,
+    /// Gain table of the GS: `2d`, `bisection`, `kappa=K` or `tau=T`.
+    #[serde(with = "text")]
+    pub gain_table: GainTable,
+    /// GS tolerance epsilon (m).
+    pub epsilon: f64,
+    /// NTE window (number of RTTs; default: the middleware's).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub nte_window: Option<usize>,
+    /// FP velocity source: measured wheel speeds, the reference command (the
+    /// dissertation's literal FP) or the full robot model (what `gsm+` always uses).
+    pub fp_source: FpSource,
+    /// Also schedule on the tightest path curvature reachable before the next command acts.
+    pub gs_look_ahead: bool,
+    /// Most plants served at once.
+    pub max_sessions: usize,
+    /// Forget a plant unheard-of for this long (s).
+    pub session_idle: f64,
+    pub tracker: TrackerSettings,
+}
+
+impl Default for ControllerSettings {
+    fn default() -> Self {
+        Self {
+            middleware: MiddlewareKind::Gsm,
+            gain_table: GainTable::TwoD,
+            epsilon: crate::gsm::DEFAULT_EPSILON,
+            nte_window: None,
+            fp_source: FpSource::Measured,
+            gs_look_ahead: false,
+            max_sessions: 4096,
+            session_idle: 30.0,
+            tracker: TrackerSettings::default(),
+        }
+    }
+}
+
+/// The network between plant and controller (docs/PROXY.md).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct NetworkSettings {
+    /// RTT law: `none`, `builtin:ispace`, `hist:FILE`, `trace:FILE` or `const:SECONDS`.
+    #[serde(with = "text")]
+    pub rtt: RttSpec,
+    /// Constant added to every RTT (s).
+    pub extra_delay: f64,
+    /// How each RTT is split between the directions: `uplink`, `downlink`, `fraction:F`.
+    #[serde(with = "text")]
+    pub split: SplitPolicy,
+    /// Most datagrams waiting for release.
+    pub queue: usize,
+    /// Impairments of plant -> controller datagrams.
+    pub up: DirImpairments,
+    /// Impairments of controller -> plant datagrams.
+    pub down: DirImpairments,
+}
+
+impl Default for NetworkSettings {
+    fn default() -> Self {
+        Self {
+            rtt: RttSpec::BuiltinIspace,
+            extra_delay: 0.0,
+            split: SplitPolicy::Uplink,
+            queue: 4096,
+            up: DirImpairments::default(),
+            down: DirImpairments::default(),
+        }
+    }
+}
+
+impl NetworkSettings {
+    /// True when datagrams need a network between plant and controller (a delay or an
+    /// impairment); otherwise they may go straight.
+    pub fn is_impaired(&self) -> bool {
+        self.rtt != RttSpec::None
+            || self.extra_delay != 0.0
+            || !self.up.is_none()
+            || !self.down.is_none()
+    }
+
+    /// The RTT law's label: `builtin:ispace`, or `builtin:ispace+0.35s` with an extra delay.
+    pub fn rtt_label(&self) -> String {
+        if self.extra_delay != 0.0 {
+            format!("{}+{}s", self.rtt, self.extra_delay)
+        } else {
+            self.rtt.to_string()
+        }
+    }
+}
+
+fn positive(flag: &str, key: &str, v: f64) -> Result<(), ScenarioError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(err(flag, key, format!("{v} must be a positive number")))
+    }
+}
+
+impl Scenario {
+    /// Parse a scenario file's text; missing settings take their defaults, unknown ones
+    /// are errors. The result is validated.
+    pub fn from_toml(text: &str) -> Result<Self, ScenarioError> {
+        let s = Self::parse_toml(text)?;
+        s.validate()?;
+        Ok(s)
+    }
+
+    /// [`Scenario::from_toml`] without the validation (for a file that flags amend before
+    /// it is validated).
+    pub fn parse_toml(text: &str) -> Result<Self, ScenarioError> {
+        toml::from_str(text).map_err(|e| {
+            let msg = e.to_string();
+            ScenarioError(msg.split_whitespace().collect::<Vec<_>>().join(" "))
+        })
+    }
+
+    /// The scenario as a TOML file (every setting written, defaults included).
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).unwrap_or_else(|e| format!("# cannot write the scenario: {e}\n"))
+    }
+
+    /// A short label: `<rtt label> <middleware> on <path>`.
+    pub fn label(&self) -> String {
+        format!(
+            "{} {} on {}",
+            self.network.rtt_label(),
+            self.controller.middleware,
+            self.path
+        )
+    }
+
+    /// Check every value (the files it names are read by [`Resolved::new`]'s caller).
+    pub fn validate(&self) -> Result<(), ScenarioError> {
+        let p = &self.plant;
+        if !(p.period.is_finite() && p.period > 0.0 && p.period <= 1.0) {
+            return Err(err(
+                "--period",
+                "plant.period",
+                format!("{} must be in (0, 1] s", p.period),
+            ));
+        }
+        positive("--watchdog", "plant.watchdog", p.watchdog)?;
+        positive("--resend-initial", "plant.resend_initial", p.resend_initial)?;
+        positive("--max-time", "plant.max_time", p.max_time)?;
+        positive("--goal-radius", "goal_radius", self.goal_radius)?;
+        if let Some(w) = p.weights {
+            if !(w.w1.is_finite() && w.w2.is_finite() && w.w1 >= 0.0 && w.w2 >= 0.0) {
+                return Err(err(
+                    "--weights",
+                    "plant.weights",
+                    "expected two non-negative numbers w1,w2",
+                ));
+            }
+        }
+        if self.path.trim().is_empty() {
+            return Err(err("--path", "path", "empty"));
+        }
+        if let RobotSource::Params(r) = &self.robot {
+            r.validate().map_err(|e| err("--robot", "robot", e))?;
+        }
+        let c = &self.controller;
+        positive("--epsilon", "controller.epsilon", c.epsilon)?;
+        if let Some(n) = c.nte_window {
+            if n == 0 || n > 100_000 {
+                return Err(err(
+                    "--nte-window",
+                    "controller.nte_window",
+                    format!("{n} must be in 1..=100000"),
+                ));
+            }
+        }
+        if c.max_sessions == 0 {
+            return Err(err(
+                "--max-sessions",
+                "controller.max_sessions",
+                "must be at least 1",
+            ));
+        }
+        positive("--session-idle", "controller.session_idle", c.session_idle)?;
+        let t = &c.tracker;
+        match t.kind {
+            TrackerName::Qc => {
+                positive("--alpha", "controller.tracker.qc.alpha", t.qc.alpha)?;
+                positive("--qc-d-max", "controller.tracker.qc.d_max", t.qc.d_max)?;
+                positive("--qc-d-min", "controller.tracker.qc.d_min", t.qc.d_min)?;
+                if !(t.qc.beta.is_finite() && t.qc.beta >= 0.0) {
+                    return Err(err(
+                        "--qc-beta",
+                        "controller.tracker.qc.beta",
+                        format!("{} must be >= 0", t.qc.beta),
+                    ));
+                }
+            }
+            TrackerName::Pp => {
+                positive("--pp-d0", "controller.tracker.pp.d0", t.pp.d0)?;
+                positive("--pp-speed", "controller.tracker.pp.speed", t.pp.speed)?;
+            }
+            TrackerName::Vp => {
+                positive("--vp-d0", "controller.tracker.vp.d0", t.vp.d0)?;
+                positive("--vp-speed", "controller.tracker.vp.speed", t.vp.speed)?;
+                if t.vp.k.is_nan() || t.vp.k <= 1.0 {
+                    return Err(err(
+                        "--vp-k",
+                        "controller.tracker.vp.k",
+                        format!("{} must be > 1 (inf gives Pure Pursuit)", t.vp.k),
+                    ));
+                }
+            }
+        }
+        self.gsm_config_for(&UgvParams::ana2())?;
+        let n = &self.network;
+        if !(n.extra_delay.is_finite() && (0.0..=MAX_RTT_S).contains(&n.extra_delay)) {
+            return Err(err(
+                "--extra-delay",
+                "network.extra_delay",
+                format!("{} must be >= 0 s", n.extra_delay),
+            ));
+        }
+        if n.queue == 0 {
+            return Err(err("--queue", "network.queue", "must be at least 1"));
+        }
+        for (dir, d) in [("up", &n.up), ("down", &n.down)] {
+            d.validate()
+                .map_err(|m| ScenarioError(format!("{m} (network.{dir})")))?;
+        }
+        Ok(())
+    }
+
+    /// The GSM configuration for `robot` (the model-based FP runs the robot's model).
+    fn gsm_config_for(&self, robot: &UgvParams) -> Result<crate::gsm::GsmConfig, ScenarioError> {
+        let c = &self.controller;
+        let mut gsm = crate::gsm::GsmConfig::preset(c.middleware.as_str())
+            .map_err(|e| err("--middleware", "controller.middleware", e))?;
+        gsm.gain_table = c.gain_table.clone();
+        gsm.epsilon = c.epsilon;
+        if gsm.fp_source != FpSource::Model {
+            gsm.fp_source = c.fp_source;
+        }
+        if let Some(n) = c.nte_window {
+            gsm.nte_window = n;
+        }
+        gsm.look_ahead = gsm.look_ahead || c.gs_look_ahead;
+        gsm.robot = (gsm.fp_source == FpSource::Model).then(|| robot.clone());
+        gsm.validate()
+            .map_err(|e| err("--middleware", "controller", e))?;
+        Ok(gsm)
+    }
+}
+
+#[cfg(test)]
+mod tests;

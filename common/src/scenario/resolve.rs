@@ -1,0 +1,194 @@
+//! [`Resolved`]: a validated [`Scenario`] with the files it names already read, and the
+//! configuration of each role derived from it. The caller (the I/O edge) reads the files;
+//! nothing here touches the file system.
+
+use super::{err, RobotSource, Scenario, ScenarioError, TrackerName};
+use crate::auth::Key;
+use crate::controller_core::{ControllerConfig, TrackerKind};
+use crate::path::Path;
+use crate::plant_core::{PlantConfig, DEFAULT_WEIGHTS};
+use crate::rtt::{DirImpairments, Impairments, RttModel, RttSpec, SplitPolicy};
+use crate::ugv::UgvParams;
+use std::sync::Arc;
+
+/// What a reader of files returns: the file's bytes, or why it could not be read.
+pub type ReadFile<'a> = dyn FnMut(&str) -> Result<Vec<u8>, String> + 'a;
+
+/// A scenario with its path, robot, key and RTT law loaded.
+#[derive(Debug, Clone)]
+pub struct Resolved {
+    pub scenario: Scenario,
+    pub path: Arc<Path>,
+    pub robot: UgvParams,
+    pub key: Option<Arc<Key>>,
+    rtt_text: Option<String>,
+}
+
+/// The network's part of a scenario, as the delay proxy and the simulator take it.
+#[derive(Debug, Clone)]
+pub struct NetworkConfig {
+    pub rtt: RttSpec,
+    /// The text of the `hist:`/`trace:` file, if the law has one.
+    pub rtt_text: Option<String>,
+    pub extra_delay: f64,
+    pub split: SplitPolicy,
+    pub seed: u64,
+    pub queue: usize,
+    pub up: DirImpairments,
+    pub down: DirImpairments,
+}
+
+impl NetworkConfig {
+    /// The seeded RTT law.
+    pub fn rtt_model(&self) -> Result<RttModel, ScenarioError> {
+        RttModel::new(
+            &self.rtt,
+            self.rtt_text.as_deref(),
+            self.seed,
+            self.extra_delay,
+        )
+        .map_err(|e| err("--rtt", "network.rtt", format!("{}: {e}", self.rtt)))
+    }
+
+    /// The impairments of both directions, seeded.
+    pub fn impairments(&self) -> Impairments {
+        Impairments::new(self.up, self.down, self.seed)
+    }
+}
+
+fn text(what: &str, name: &str, bytes: Vec<u8>) -> Result<String, ScenarioError> {
+    String::from_utf8(bytes).map_err(|_| ScenarioError(format!("{what} {name}: not UTF-8 text")))
+}
+
+impl Resolved {
+    /// Validate `scenario` and read the files it names through `read`.
+    pub fn new(scenario: Scenario, read: &mut ReadFile<'_>) -> Result<Self, ScenarioError> {
+        scenario.validate()?;
+        let path = Arc::new(load_path(&scenario.path, read)?);
+        let robot = match &scenario.robot {
+            RobotSource::Params(p) => p.clone(),
+            RobotSource::Named(_) => match scenario.robot.file() {
+                None => UgvParams::ana2(),
+                Some(f) => {
+                    let what = format!("--robot {f}");
+                    let t = text(
+                        "--robot",
+                        f,
+                        read(f).map_err(|e| ScenarioError(format!("{what}: {e}")))?,
+                    )?;
+                    UgvParams::from_toml_str(&t)
+                        .map_err(|e| ScenarioError(format!("{what}: {e}")))?
+                }
+            },
+        };
+        let key = match &scenario.key_file {
+            None => None,
+            Some(f) => {
+                let what = format!("--key-file {f}");
+                let bytes = read(f).map_err(|e| ScenarioError(format!("{what}: {e}")))?;
+                let key = Key::from_file_bytes(&bytes)
+                    .map_err(|e| ScenarioError(format!("{what}: {e}")))?;
+                Some(Arc::new(key))
+            }
+        };
+        let spec = &scenario.network.rtt;
+        let rtt_text = match spec.file() {
+            None => None,
+            Some(f) => {
+                let bytes = read(f)
+                    .map_err(|e| ScenarioError(format!("--rtt {spec}: cannot read {f}: {e}")))?;
+                Some(text("--rtt", f, bytes)?)
+            }
+        };
+        let r = Self {
+            scenario,
+            path,
+            robot,
+            key,
+            rtt_text,
+        };
+        r.network_config().rtt_model()?;
+        Ok(r)
+    }
+
+    /// The plant's configuration (its id and epoch are the process's: set them after).
+    pub fn plant_config(&self) -> PlantConfig {
+        let s = &self.scenario;
+        let p = &s.plant;
+        PlantConfig {
+            period: p.period,
+            watchdog: p.watchdog,
+            rto_initial: p.resend_initial,
+            max_time: p.max_time,
+            goal_radius: s.goal_radius,
+            noise_seed: p.noise.then_some(s.seed),
+            weights: p.weights.unwrap_or(DEFAULT_WEIGHTS),
+            key: self.key.clone(),
+            ..PlantConfig::default()
+        }
+    }
+
+    /// The controller's configuration.
+    pub fn controller_config(&self) -> ControllerConfig {
+        let s = &self.scenario;
+        let c = &s.controller;
+        let t = &c.tracker;
+        let tracker = match t.kind {
+            TrackerName::Qc => TrackerKind::Qc(t.qc),
+            TrackerName::Pp => TrackerKind::Pp(t.pp),
+            TrackerName::Vp => TrackerKind::Vp(t.vp),
+        };
+        let gsm = s
+            .gsm_config_for(&self.robot)
+            .expect("validated in Resolved::new");
+        ControllerConfig {
+            path: self.path.clone(),
+            tracker,
+            gsm,
+            wheel_radius: self.robot.r,
+            half_track: self.robot.b1,
+            goal_radius: s.goal_radius,
+            max_sessions: c.max_sessions,
+            session_idle: c.session_idle,
+        }
+    }
+
+    /// The network's configuration (for the delay proxy and the simulator).
+    pub fn network_config(&self) -> NetworkConfig {
+        let n = &self.scenario.network;
+        NetworkConfig {
+            rtt: n.rtt.clone(),
+            rtt_text: self.rtt_text.clone(),
+            extra_delay: n.extra_delay,
+            split: n.split,
+            seed: self.scenario.seed,
+            queue: n.queue,
+            up: n.up,
+            down: n.down,
+        }
+    }
+}
+
+/// A builtin path (`ispace`, `turn90`, `halfcircle`, optionally `builtin:NAME`) or a path
+/// file (`.toml` segments or `.csv` polyline, optionally `file:NAME`; docs/PATHS.md).
+pub fn load_path(spec: &str, read: &mut ReadFile<'_>) -> Result<Path, ScenarioError> {
+    let name = spec.strip_prefix("builtin:").unwrap_or(spec);
+    if let Ok(p) = Path::builtin(name) {
+        return Ok(p);
+    }
+    if spec.starts_with("builtin:") {
+        return Path::builtin(name).map_err(|e| ScenarioError(format!("--path: {e}")));
+    }
+    let file = spec.strip_prefix("file:").unwrap_or(spec);
+    let bytes = read(file).map_err(|e| {
+        ScenarioError(format!(
+            "--path {file}: not a builtin path and unreadable: {e}"
+        ))
+    })?;
+    let t = text("--path", file, bytes)?;
+    let stem = std::path::Path::new(file)
+        .file_stem()
+        .and_then(|s| s.to_str())
+        .unwrap_or(file);
+    Path::parse(stem, &t).map_err(|e| ScenarioError(format!("--path {file}: {e}")))
+}
