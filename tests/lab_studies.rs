@@ -134,6 +134,18 @@ fn compare_table_has_every_published_row_and_the_shape_holds() {
     assert!((j("no delay, no GSM") - 1.0).abs() < 0.05);
     assert!(j("iSpace delay, GSM (2-D table)") < 0.5 * j("iSpace delay, no GSM"));
     assert!(j("delay + 0.35 s, GSM") < 0.1 * j("delay + 0.35 s, no GSM"));
+    // Every row's scenario is written, and `ispace sim --scenario` replays it (one seed:
+    // the row's mean is that run).
+    let row = rows.iter().find(|r| r[1] == "delay + 0.35 s, GSM").unwrap();
+    let name = row[14].trim_end_matches(".svg");
+    let file = dir.join("scenarios").join(format!("{name}.toml"));
+    let replay = ispace_integration::ispace_sim(
+        &dir.join("replay"),
+        &["--scenario", file.to_str().unwrap()],
+    );
+    assert_eq!(format!("{:.4}", replay["j"].as_f64().unwrap()), row[7]);
+    let scenarios = std::fs::read_dir(dir.join("scenarios")).unwrap().count();
+    assert_eq!(scenarios, rows.len());
     // The improved middleware beats the GSM on both sets (seed 1; 5-seed means in
     // docs/EXPERIMENTS.md).
     assert!(
@@ -384,6 +396,18 @@ fn fp_sweep_shows_fp_removing_the_delay_penalty() {
         }
     }
     assert!(dir.join("j2_fp_tau0.6.svg").exists());
+    // Every row names its scenario file, and `ispace sim --scenario` replays the row.
+    let row = rows
+        .iter()
+        .find(|r| r[0] == "true" && r[1] == "15.5" && r[3] == "0.6")
+        .unwrap();
+    let file = dir.join(&row[7]);
+    let replay = ispace_integration::ispace_sim(
+        &dir.join("replay"),
+        &["--scenario", file.to_str().unwrap()],
+    );
+    assert_eq!(format!("{:.4}", replay["j2"].as_f64().unwrap()), row[5]);
+    assert_eq!(replay["scenario"]["robot"]["m_c"], 15.5);
 }
 
 #[test]

@@ -32,6 +32,8 @@ enum Cmd {
     Run(run::RunOptions),
     /// The same run in virtual time (the same cores, a simulated network): deterministic.
     Sim(run::RunOptions),
+    /// Print the scenario the flags (and `--scenario FILE`) define, as a scenario file.
+    Scenario(shell::cli::ScenarioArgs),
     /// Experiments reproducing the dissertation's studies (virtual time, all cores).
     #[command(subcommand)]
     Lab(lab::LabCmd),
@@ -49,6 +51,7 @@ fn main() -> ExitCode {
     let result = match cli.cmd {
         Cmd::Run(args) => run::main(args),
         Cmd::Sim(args) => sim::main(args),
+        Cmd::Scenario(args) => args.scenario().and_then(|s| Ok(out::print(&s.to_toml())?)),
         Cmd::Lab(cmd) => lab::main(cmd),
     };
     shell::exit::report("ispace", result)

@@ -55,7 +55,8 @@ struct Job {
     fp: bool,
 }
 
-fn run(job: &Job, fp_source: &str) -> anyhow::Result<(f64, f64, bool)> {
+/// The scenario of one run of the sweep.
+fn job_scenario(job: &Job, fp_source: &str) -> anyhow::Result<common::scenario::Scenario> {
     let args: Vec<String> = [
         "--path",
         "turn90",
@@ -78,7 +79,24 @@ fn run(job: &Job, fp_source: &str) -> anyhow::Result<(f64, f64, bool)> {
         .with_motor_constant(job.km);
     let mut s = scenario(&args)?;
     s.robot = common::scenario::RobotSource::Params(robot);
-    let o = crate::sim::simulate(&resolve(s)?, |_| {})?;
+    Ok(s)
+}
+
+impl Job {
+    /// The name of the job's scenario file.
+    fn name(&self) -> String {
+        format!(
+            "{}_m{}_km{}_tau{}",
+            if self.fp { "fp" } else { "nofp" },
+            self.m,
+            self.km,
+            self.tau
+        )
+    }
+}
+
+fn run(job: &Job, fp_source: &str) -> anyhow::Result<(f64, f64, bool)> {
+    let o = crate::sim::simulate(&resolve(job_scenario(job, fp_source)?)?, |_| {})?;
     Ok((o.summary.j1, o.summary.j2, o.summary.reached_goal))
 }
 
@@ -113,11 +131,14 @@ pub fn main(a: Args) -> anyhow::Result<()> {
         parse_list("--tau", &a.tau)?,
     );
     let res = sweep(&ms, &kms, &taus, &a.fp_source, &a.common)?;
-    let mut csv = String::from("fp,mass_kg,km_nm_per_a,tau_s,j1,j2,reached_goal\n");
+    let mut csv = String::from("fp,mass_kg,km_nm_per_a,tau_s,j1,j2,reached_goal,scenario\n");
     for (j, r) in &res {
+        // Each row's scenario: `ispace sim --scenario FILE` replays it.
+        let name = j.name();
+        super::write_scenario(&out, &name, &job_scenario(j, &a.fp_source)?)?;
         let _ = writeln!(
             csv,
-            "{},{},{},{},{:.6},{:.4},{}",
+            "{},{},{},{},{:.6},{:.4},{},scenarios/{name}.toml",
             j.fp, j.m, j.km, j.tau, r.0, r.1, r.2
         );
     }

@@ -56,16 +56,24 @@ pub fn run(s: Scenario) -> anyhow::Result<(f64, bool)> {
     Ok((o.summary.j1, o.summary.reached_goal))
 }
 
-/// Run `one(x, noise, seed)` for every look-ahead in `xs`: once clean (seed `seed`) and
-/// with noise at seeds `seed..seed + SEEDS`, on `threads` threads.
+/// Run the scenario `scenario_of(x, noise, seed)` for every look-ahead in `xs`: once clean
+/// (seed `seed`) and with noise at seeds `seed..seed + SEEDS`, on `threads` threads. With
+/// `out`, each look-ahead's clean scenario is written as `out/scenarios/<label>_<x>.toml`.
 pub fn sweep(
     label: &str,
     xs: &[f64],
     seed: u64,
-    threads: usize,
-    quiet: bool,
-    one: impl Fn(f64, bool, u64) -> anyhow::Result<(f64, bool)> + Sync,
+    (threads, quiet): (usize, bool),
+    out: Option<&std::path::Path>,
+    scenario_of: impl Fn(f64, bool, u64) -> anyhow::Result<Scenario> + Sync,
 ) -> anyhow::Result<Vec<Point>> {
+    if let Some(dir) = out {
+        for x in xs {
+            let name = format!("{}_{x}", label.replace(' ', "_"));
+            super::write_scenario(dir, &name, &scenario_of(*x, false, seed)?)?;
+        }
+    }
+    let one = |x, noise, s| run(scenario_of(x, noise, s)?);
     let jobs: Vec<(f64, bool, u64)> = xs
         .iter()
         .flat_map(|x| {

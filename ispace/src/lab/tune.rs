@@ -314,16 +314,9 @@ fn validate_fixed(
         "validate",
         &d0s,
         a.common.seed,
-        a.common.threads(),
-        a.common.quiet,
-        |d0, noise, seed| {
-            lookahead::run(lookahead::halfcircle_args(
-                &tracker(d0),
-                period,
-                seed,
-                noise,
-            )?)
-        },
+        (a.common.threads(), a.common.quiet),
+        Some(out),
+        |d0, noise, seed| lookahead::halfcircle_args(&tracker(d0), period, seed, noise),
     )?;
     let mut csv = String::from("d0,j1_clean,j1_noise_mean,reached_all\n");
     for p in &points {

@@ -3,13 +3,14 @@
 //! range of `d_max` with `beta` and `d_min` at their AE-tuned values (fitted at
 //! `s_UGV = alpha T` over the `--r-path` circles), with and without camera noise. The QC
 //! look-ahead is set through `common::tracker::QcParams` in the controller configuration;
-//! each run is an `ispace sim` run ([`super::lookahead`], `crate::sim::simulate_with`).
+//! each run is an `ispace sim` run ([`super::lookahead`], `crate::sim::simulate`).
 
 use super::lookahead::{self, Point};
 use super::tune::Args;
 use super::{parse_list, write};
 use common::analysis::ae::{best_d0_lag, fit_dmax_beta, Algorithm, DmaxBeta};
 use common::analysis::ae_lag::Lag;
+use common::scenario::Scenario;
 use common::tracker::QcParams;
 use serde::Serialize;
 use std::fmt::Write as _;
@@ -41,8 +42,8 @@ pub fn tuned(r_path: &[f64], eps_e: f64, lag: Option<Lag>) -> Option<DmaxBeta> {
     fit_dmax_beta(s, r_path, &col)
 }
 
-/// One full-robot run of QC with `params` on the halfcircle; `(J1, reached goal)`.
-pub fn run(params: QcParams, noise: bool, seed: u64) -> anyhow::Result<(f64, bool)> {
+/// The scenario of one full-robot run of QC with `params` on the halfcircle.
+pub fn scenario(params: QcParams, noise: bool, seed: u64) -> anyhow::Result<Scenario> {
     let tracker: Vec<String> = [
         ("--tracker", "qc".to_string()),
         ("--alpha", params.alpha.to_string()),
@@ -53,7 +54,7 @@ pub fn run(params: QcParams, noise: bool, seed: u64) -> anyhow::Result<(f64, boo
     .into_iter()
     .flat_map(|(f, v)| [f.to_string(), v])
     .collect();
-    lookahead::run(lookahead::halfcircle_args(&tracker, PERIOD, seed, noise)?)
+    lookahead::halfcircle_args(&tracker, PERIOD, seed, noise)
 }
 
 /// QC over `d_maxes` with `beta`, `d_min` of `law` (`d_min` capped at each `d_max`), one
@@ -62,15 +63,15 @@ pub fn sweep(
     d_maxes: &[f64],
     law: DmaxBeta,
     seed: u64,
-    threads: usize,
-    quiet: bool,
+    (threads, quiet): (usize, bool),
+    out: Option<&std::path::Path>,
 ) -> anyhow::Result<Vec<Row>> {
     let points = lookahead::sweep(
         "qc validate",
         d_maxes,
         seed,
-        threads,
-        quiet,
+        (threads, quiet),
+        out,
         |d, noise, s| {
             let p = QcParams {
                 alpha: ALPHA,
@@ -78,7 +79,7 @@ pub fn sweep(
                 d_min: law.d_min.min(d),
                 beta: law.beta,
             };
-            run(p, noise, s)
+            scenario(p, noise, s)
         },
     )?;
     Ok(points
@@ -109,8 +110,8 @@ pub fn validate(a: &Args, out: &std::path::Path, md: &mut String) -> anyhow::Res
         &d_maxes,
         law,
         a.common.seed,
-        a.common.threads(),
-        a.common.quiet,
+        (a.common.threads(), a.common.quiet),
+        Some(out),
     )?;
     let mut csv = String::from("d_max,beta,d_min,j1_clean,j1_noise_mean,reached_all\n");
     for r in &rows {
