@@ -205,6 +205,8 @@ pub struct ControllerFlags {
     pub gain_table: Option<GainTable>,
     #[arg(long, allow_hyphen_values = true, help = h("GS tolerance epsilon (m)", d().controller.epsilon))]
     pub epsilon: Option<f64>,
+    #[arg(long, allow_hyphen_values = true, help = h("Top speed K_max the GS schedules below (m/s)", d().controller.k_max))]
+    pub k_max: Option<f64>,
     /// NTE window (number of RTTs) [default: the middleware's].
     #[arg(long)]
     pub nte_window: Option<usize>,
@@ -248,6 +250,7 @@ impl ControllerFlags {
         set(&mut c.middleware, &self.middleware);
         set(&mut c.gain_table, &self.gain_table);
         set(&mut c.epsilon, &self.epsilon);
+        set(&mut c.k_max, &self.k_max);
         if self.nte_window.is_some() {
             c.nte_window = self.nte_window;
         }

@@ -248,6 +248,8 @@ pub struct ControllerSettings {
     pub gain_table: GainTable,
     /// GS tolerance epsilon (m).
     pub epsilon: f64,
+    /// Top speed K_max the GS schedules below (m/s).
+    pub k_max: f64,
     /// NTE window (number of RTTs; default: the middleware's).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub nte_window: Option<usize>,
@@ -269,6 +271,7 @@ impl Default for ControllerSettings {
             middleware: MiddlewareKind::Gsm,
             gain_table: GainTable::TwoD,
             epsilon: crate::gsm::DEFAULT_EPSILON,
+            k_max: crate::gsm::DEFAULT_K_MAX,
             nte_window: None,
             fp_source: FpSource::Measured,
             gs_look_ahead: false,
@@ -404,6 +407,7 @@ impl Scenario {
         }
         let c = &self.controller;
         positive("--epsilon", "controller.epsilon", c.epsilon)?;
+        positive("--k-max", "controller.k_max", c.k_max)?;
         if let Some(n) = c.nte_window {
             if n == 0 || n > 100_000 {
                 return Err(err(
@@ -477,6 +481,7 @@ impl Scenario {
             .map_err(|e| err("--middleware", "controller.middleware", e))?;
         gsm.gain_table = c.gain_table.clone();
         gsm.epsilon = c.epsilon;
+        gsm.k_max = c.k_max;
         if gsm.fp_source != FpSource::Model {
             gsm.fp_source = c.fp_source;
         }

@@ -113,3 +113,11 @@ fn files_are_read_through_the_caller() {
     let e = Resolved::new(s, &mut read).unwrap_err().0;
     assert!(e.contains("--key-file k"), "{e}");
 }
+
+#[test]
+fn the_gs_top_speed_reaches_the_controller() {
+    let mut s = Scenario::default();
+    s.controller.k_max = 0.3;
+    let r = Resolved::new(s, &mut no_files).unwrap();
+    assert_eq!(r.controller_config().gsm.k_max, 0.3);
+}
