@@ -1,11 +1,11 @@
-//! Bounded resources with real processes (issue 4): the controller's session table is
+//! Bounded resources with real processes: the controller's session table is
 //! capped and idle sessions are evicted; the proxy's release queue and rate-limit queue are
 //! bounded, every excess datagram counted. The 10-minute memory soak is `#[ignore]`d (run
 //! it with `cargo test --release --test reliability_bounds -- --ignored --nocapture`;
 //! `SOAK_SECS` changes its length).
 
-use common::fixtures::{encoded, sensor_at_rest};
 use common::wire::Packet;
+use ispace_integration::fixtures::{encoded, sensor_at_rest};
 use ispace_integration::{controller, proxy, read_json, run_plant, scratch};
 use std::net::{SocketAddr, UdpSocket};
 use std::time::{Duration, Instant};

@@ -1,4 +1,4 @@
-//! Hostile input over real UDP (issue 4): while a loop runs (controller, netem-proxy and
+//! Hostile input over real UDP: while a loop runs (controller, netem-proxy and
 //! plant as OS processes), three attacker threads each send 100,000 random and truncated
 //! datagrams, one at each process's port. The run completes, no process crashes, and each
 //! counts what it dropped.
@@ -25,7 +25,7 @@ fn valid(rng: &mut ChaCha8Rng) -> Vec<u8> {
             header: h,
             sample_seq: rng.gen_range(1..1000),
             sample_time_ns: 1,
-            ..common::fixtures::sensor_at_rest(1, 0, 1)
+            ..ispace_integration::fixtures::sensor_at_rest(1, 0, 1)
         })
     } else {
         Packet::Control(ControlPacket {

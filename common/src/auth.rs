@@ -251,8 +251,7 @@ mod tests {
 
         let path = Path::builtin("turn90").unwrap();
         let p = UgvParams::ana2();
-        let mut ctrl: ControllerCore<u32> =
-            ControllerCore::new(crate::fixtures::controller_config("turn90", 4).unwrap());
+        let mut ctrl: ControllerCore<u32> = crate::fixtures::controller(&path, "gsm");
         let k = Arc::new(key());
         ctrl.set_key(k.clone());
         ctrl.set_seq_base(1000);

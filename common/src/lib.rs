@@ -3,11 +3,11 @@
 //! Everything here is a plain type or function: the UGV model ([`ugv`]), paths ([`path`]),
 //! path trackers ([`tracker`]), costs ([`cost`]), the Gain Scheduler Middleware ([`gsm`]),
 //! RTT models and the delay-link scheduler ([`rtt`]), the wire codec ([`wire`]) and the
-//! session state machines of the plant ([`plant_core`]) and the controller
-//! ([`controller_core`]). Nothing reads a clock or touches a socket: time is passed in as
-//! `now` (seconds, `f64`, on the caller's clock) and randomness as explicit seeds, so the
-//! same cores run under the wall clock (the binaries) and under a virtual clock (tests and
-//! the simulator).
+//! session state machines of the plant ([`plant_core`]: its protocol session over a robot
+//! trait, the simulated UGV behind it) and the controller ([`controller_core`]). Nothing
+//! reads a clock or touches a socket: time is passed in as `now` (seconds, `f64`, on the
+//! caller's clock) and randomness as explicit seeds, so the same cores run under the wall
+//! clock (the binaries) and under a virtual clock (tests and the simulator).
 //!
 //! State machines follow one convention: inputs are `handle_*(now, ...)`, outputs are
 //! `poll_*()`; after any `handle_*` call the caller drains every `poll_transmit` and then
@@ -18,7 +18,8 @@ pub mod auth;
 pub mod controller_core;
 pub mod cost;
 pub mod drops;
-pub mod fixtures;
+#[cfg(test)]
+mod fixtures;
 pub mod geom;
 pub mod gsm;
 pub mod path;

@@ -157,27 +157,10 @@ pub fn run_loop(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::controller_core::{ControllerConfig, TrackerKind};
-    use crate::gsm::GsmConfig;
+    use crate::fixtures::controller;
     use crate::path::Path;
     use crate::plant_core::{PlantConfig, PlantSummary};
-    use crate::tracker::QcParams;
     use crate::ugv::UgvParams;
-    use std::sync::Arc;
-
-    pub(crate) fn controller(path: &Path, middleware: &str) -> ControllerCore<u32> {
-        let p = UgvParams::ana2();
-        ControllerCore::new(ControllerConfig {
-            path: Arc::new(path.clone()),
-            tracker: TrackerKind::Qc(QcParams::chapter5()),
-            gsm: GsmConfig::preset(middleware).unwrap(),
-            wheel_radius: p.r,
-            half_track: p.b1,
-            goal_radius: 0.05,
-            max_sessions: 16,
-            session_idle: 30.0,
-        })
-    }
 
     fn run(path: &str, middleware: &str, rtt: f64) -> PlantSummary {
         let path = Path::builtin(path).unwrap();
@@ -337,50 +320,32 @@ mod tests {
     }
 
     #[test]
-    fn the_plant_keeps_bounded_rtt_records_with_the_same_summary() {
+    fn the_plant_summarises_every_rtt_it_measured() {
         let path = Path::builtin("turn90").unwrap();
-        let run = |log: usize| {
-            let cfg = PlantConfig {
-                rtt_log_max: log,
-                ..PlantConfig::default()
-            };
-            let mut plant = PlantCore::new(cfg, UgvParams::ana2(), path.clone());
-            let mut ctrl = controller(&path, "gsm");
-            let mut n = 0u32;
-            // RTTs of 0.1 s + a varying part, so the quantiles are not trivial.
-            run_loop(
-                &mut plant,
-                &mut ctrl,
-                |d| {
-                    n += 1;
-                    Some(if d == Dir::Up {
-                        0.1 + f64::from(n % 7) * 0.003
-                    } else {
-                        0.0
-                    })
-                },
-                |_| {},
-            );
-            (
-                plant.summary(),
-                plant.counters().rtts.len(),
-                plant.counters().rtt.count(),
-            )
-        };
-        let (s, kept, count) = run(10);
-        let (full, kept_all, _) = run(usize::MAX);
-        assert_eq!(kept, 10);
-        assert_eq!(kept_all as u64, count);
-        assert_eq!(count, s.rtt_count);
+        let mut plant = PlantCore::new(PlantConfig::default(), UgvParams::ana2(), path.clone());
+        let mut ctrl = controller(&path, "gsm");
+        let mut n = 0u32;
+        // RTTs of 0.1 s + a varying part, so the quantiles are not trivial.
+        run_loop(
+            &mut plant,
+            &mut ctrl,
+            |d| {
+                n += 1;
+                Some(if d == Dir::Up {
+                    0.1 + f64::from(n % 7) * 0.003
+                } else {
+                    0.0
+                })
+            },
+            |_| {},
+        );
+        let s = plant.summary();
+        assert_eq!(plant.counters().rtt.count(), s.rtt_count);
         assert_eq!(s.rtt_count, s.commands_applied);
-        for (a, b) in [
-            (s.rtt_mean_s, full.rtt_mean_s),
-            (s.rtt_p50_s, full.rtt_p50_s),
-            (s.rtt_p99_s, full.rtt_p99_s),
-            (s.rtt_std_s, full.rtt_std_s),
-        ] {
-            assert_eq!(a.to_bits(), b.to_bits());
-        }
+        assert!(
+            s.rtt_min_s > 0.1 - 1e-9 && s.rtt_max_s < 0.1 + 6.0 * 0.003 + 1e-9,
+            "{s:?}"
+        );
         assert!(s.rtt_p99_s > s.rtt_p50_s);
     }
 }

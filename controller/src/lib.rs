@@ -266,8 +266,8 @@ fn flush(fd: RawFd, tx: &mut SendBatch) -> u64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use common::fixtures::{controller_config, encoded, sensor_at_rest};
     use common::wire::{self, Packet};
+    use ispace_integration::fixtures::{controller_config, encoded, sensor_at_rest};
 
     fn sensor(seq: u64) -> Vec<u8> {
         encoded(&Packet::Sensor(sensor_at_rest(7, 1, seq)))

@@ -356,7 +356,10 @@ mod tests {
             let ports: std::collections::BTreeSet<u16> =
                 s.per_plant.iter().map(|p| p.local_port).collect();
             assert_eq!(ports.len(), 3);
-            assert!(s.per_plant.iter().all(|p| p.samples >= 1));
+            assert!(s
+                .per_plant
+                .iter()
+                .all(|p| p.samples >= 1 && p.rtts.is_empty()));
             let mut from = std::collections::BTreeSet::new();
             let mut buf = [0u8; 2048];
             while let Ok(Ok((n, a))) =
@@ -370,12 +373,15 @@ mod tests {
         });
     }
 
-    /// Seven plants over two shared sockets against an echoing peer that answers every
-    /// sensor packet at once: every plant keeps its own id and session, the two sockets
-    /// carry plants 0, 2, 4, 6 and 1, 3, 5, commands are applied (stop-and-wait: never
-    /// more samples than ticks), and a datagram from elsewhere counts as `wrong_source`.
-    #[test]
-    fn shared_sockets_carry_every_plant_and_its_commands() {
+    /// A peer that answers every sensor packet at once with `v = 0.1`, until 300 ms pass
+    /// without one; the answer to plant `stranger_for`'s second sample is also sent from
+    /// another address. Returns its address and the (port, plant id) pairs it heard.
+    fn echo_peer(
+        stranger_for: Option<u32>,
+    ) -> (
+        SocketAddr,
+        std::thread::JoinHandle<std::collections::BTreeSet<(u16, u32)>>,
+    ) {
         use common::geom::Command;
         use common::wire::{decode, encode, ControlPacket, Header, Packet};
         let peer = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
@@ -408,12 +414,64 @@ mod tests {
                 let mut out = Vec::new();
                 encode(&reply, &mut out);
                 peer.send_to(&out, from).unwrap();
-                if s.sample_seq == 2 && s.header.plant_id == 10 {
+                if s.sample_seq == 2 && Some(s.header.plant_id) == stranger_for {
                     stranger.send_to(&out, from).unwrap();
                 }
             }
             seen
         });
+        (addr, echo)
+    }
+
+    /// Every applied command's RTT is in the plant's timing record, in order.
+    fn assert_rtts_recorded(p: &FleetPlant) {
+        assert_eq!(p.rtts.len() as u64, p.commands_applied, "{p:?}");
+        assert!(p.rtts.iter().all(|&r| (0.0..1.0).contains(&r)), "{p:?}");
+    }
+
+    /// Two plants, one socket each, against the echoing peer: commands are applied and
+    /// every RTT is recorded.
+    #[test]
+    fn each_plant_records_every_rtt() {
+        let (addr, echo) = echo_peer(None);
+        let rt = tokio::runtime::Builder::new_current_thread()
+            .enable_all()
+            .build()
+            .unwrap();
+        let s = rt.block_on(async {
+            let run = FleetRun {
+                n: 2,
+                template: PlantConfig {
+                    plant_id: 20,
+                    max_time: 0.2,
+                    ..PlantConfig::default()
+                },
+                robot: UgvParams::ana2(),
+                path: Path::builtin("ispace").unwrap(),
+                controller: addr,
+                bind_ip: "127.0.0.1".parse().unwrap(),
+                timer: TimerMode::Tokio,
+                warm_up: false,
+                stagger: Duration::ZERO,
+                sockets: None,
+            };
+            run_fleet(run, std::future::pending()).await.unwrap()
+        });
+        assert_eq!(echo.join().unwrap().len(), 2);
+        for p in &s.per_plant {
+            assert!(p.commands_applied >= 1, "{p:?}");
+            assert_rtts_recorded(p);
+        }
+    }
+
+    /// Seven plants over two shared sockets against an echoing peer that answers every
+    /// sensor packet at once: every plant keeps its own id and session, the two sockets
+    /// carry plants 0, 2, 4, 6 and 1, 3, 5, commands are applied (stop-and-wait: never
+    /// more samples than ticks) and their RTTs recorded, and a datagram from elsewhere
+    /// counts as `wrong_source`.
+    #[test]
+    fn shared_sockets_carry_every_plant_and_its_commands() {
+        let (addr, echo) = echo_peer(Some(10));
         let rt = tokio::runtime::Builder::new_current_thread()
             .enable_all()
             .build()
@@ -455,6 +513,7 @@ mod tests {
             assert!(p.samples >= 8 && p.samples <= 31, "{p:?}");
             assert!(p.commands_applied + 1 >= p.samples, "{p:?}");
             assert_eq!(p.resends, 0);
+            assert_rtts_recorded(p);
         }
         assert_eq!(s.drops.get("wrong_source"), 1, "{:?}", s.drops);
     }

@@ -1,4 +1,4 @@
-//! `plant`: the UGV in real time behind a UDP socket. [`run`] drives the I/O-free
+//! `plant`: the UGV in real time behind a UDP socket. [`run_timed`] drives the I/O-free
 //! [`common::plant_core::PlantCore`] with the wall clock: every datagram from the controller
 //! is handed to the core the instant it arrives, sampling ticks fire on the timer, and the
 //! ground truth is written as CSV.
@@ -8,15 +8,15 @@
 //! still serving the socket (so a command arriving meanwhile takes effect at once). With
 //! [`TimerMode::Tokio`] (the baseline, and the fleet's load generator) ticks use tokio's
 //! 1 ms timer wheel. [`run_timed`] also returns what was achieved: how late each tick
-//! fired and how long each applied command waited between the kernel's arrival timestamp
-//! ([`stamped`]) and taking effect.
+//! fired, how long each applied command waited between the kernel's arrival timestamp
+//! ([`stamped`]) and taking effect, and the RTTs measured, in order.
 
 pub mod fleet;
 pub mod stamped;
 pub mod timer;
 
 use common::path::Path;
-use common::plant_core::{PlantConfig, PlantCore, PlantSummary, TrajectoryRow};
+use common::plant_core::{PlantConfig, PlantCore, PlantSummary, Robot, TrajectoryRow};
 use common::ugv::UgvParams;
 use shell::Clock;
 use std::future::Future;
@@ -48,6 +48,10 @@ pub const DEFAULT_SPIN: Duration = Duration::from_micros(200);
 /// Most timing samples kept (about 3 hours of ticks at 10 ms).
 const MAX_TIMING_SAMPLES: usize = 1 << 20;
 
+/// Most RTTs kept in order in [`PlantTiming::rtts`] (512 kB; the summary's statistics
+/// cover every RTT without them).
+pub const RTT_LOG_MAX: usize = 1 << 16;
+
 /// What the run achieved in real time (seconds).
 #[derive(Debug, Clone, Default, serde::Serialize)]
 pub struct PlantTiming {
@@ -74,7 +78,8 @@ pub struct PlantTiming {
     pub cmd_latency: Vec<f64>,
     #[serde(skip)]
     pub sample_to_send: Vec<f64>,
-    /// Every RTT the plant measured, in order (not serialised).
+    /// The first [`RTT_LOG_MAX`] RTTs the plant measured, in order (not serialised), for
+    /// timing benchmarks that pair them with the proxy's delays.
     #[serde(skip)]
     pub rtts: Vec<f64>,
 }
@@ -99,7 +104,12 @@ impl PlantTiming {
 }
 
 fn keep(v: &mut Vec<f64>, x: f64) {
-    if v.len() < MAX_TIMING_SAMPLES {
+    keep_at_most(v, x, MAX_TIMING_SAMPLES);
+}
+
+/// Append `x` to `v` unless it holds `max` values already.
+pub(crate) fn keep_at_most(v: &mut Vec<f64>, x: f64, max: usize) {
+    if v.len() < max {
         v.push(x);
     }
 }
@@ -151,17 +161,8 @@ fn warm_path() {
     });
 }
 
-/// Run until the robot arrives, `max_time` passes or `shutdown` resolves. The robot is
-/// always stopped at the end.
-pub async fn run(
-    socket: UdpSocket,
-    run: PlantRun,
-    shutdown: impl Future<Output = ()>,
-) -> anyhow::Result<PlantSummary> {
-    Ok(run_timed(socket, run, shutdown).await?.0)
-}
-
-/// [`run`], also returning the real-time figures achieved.
+/// Run until the robot arrives, `max_time` passes or `shutdown` resolves, and return the
+/// summary and the real-time figures achieved. The robot is always stopped at the end.
 pub async fn run_timed(
     socket: UdpSocket,
     mut run: PlantRun,
@@ -209,7 +210,7 @@ pub async fn run_timed(
         if core.finished().is_some() {
             break;
         }
-        // While nothing is due: integrate ahead to the next tick, so that tick's sample
+        // While nothing is due: the robot presteps to the next tick, so that tick's sample
         // leaves without waiting for the integration.
         core.handle_idle();
         let deadline = core.poll_timeout().unwrap_or(clock.now() + 1.0);
@@ -260,7 +261,6 @@ pub async fn run_timed(
     if send_errors > 0 {
         tracing::warn!(send_errors, "some sensor packets could not be sent");
     }
-    timing.rtts = core.counters().rtts.clone();
     Ok((core.summary(), timing.finish()))
 }
 
@@ -307,6 +307,9 @@ fn on_datagram(
                 if let Some(a) = age {
                     keep(&mut timing.cmd_latency, a);
                 }
+                if let Some(rtt) = core.last_rtt() {
+                    keep_at_most(&mut timing.rtts, rtt, RTT_LOG_MAX);
+                }
             }
         }
         Ok(_) => core.count_drop("wrong_source"),
@@ -333,7 +336,7 @@ fn drain_rows(core: &mut PlantCore, csv: &mut Option<Box<dyn Write + Send>>) -> 
 }
 
 fn print_progress(core: &PlantCore) {
-    let pose = core.ugv().pose();
+    let pose = core.robot().pose();
     let s = core.path().nearest(pose.x, pose.y).d;
     let line = serde_json::json!({
         "t": core.time(),

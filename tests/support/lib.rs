@@ -1,6 +1,8 @@
 //! Helpers for the cross-process integration tests: build and locate the workspace's
 //! binaries, run them as OS processes, and read what they write.
 
+pub mod fixtures;
+
 use serde_json::Value;
 use std::net::{SocketAddr, UdpSocket};
 use std::path::{Path, PathBuf};

@@ -1,5 +1,5 @@
-//! The UGV (plant) model of spec section 2: two DC motors with PI wheel-speed loops
-//! driving a nonholonomic differential-drive chassis. 10 states.
+//! The UGV (plant) model of docs/UGV.md: two DC motors with PI wheel-speed loops driving a
+//! nonholonomic differential-drive chassis. 10 states.
 //!
 //! # Signal chain (per wheel; right shown)
 //!
@@ -65,12 +65,12 @@
 
 pub mod dynamics;
 pub mod integrator;
-mod lookahead;
 mod noise;
 mod params;
+mod prestep;
 pub mod response;
 
-pub use lookahead::Lookahead;
+pub use prestep::Prestep;
 pub use response::{calibrate_pi, response_time, step_response_time, T63_TARGET};
 
 use crate::geom::{Command, Pose};
@@ -89,7 +89,7 @@ pub enum UgvError {
     },
 }
 
-/// Physical and controller parameters of a UGV (SI units). See spec section 2 table.
+/// Physical and controller parameters of a UGV (SI units). See docs/UGV.md.
 ///
 /// Deserialising fills missing fields from [`UgvParams::ana2`] and rejects unknown fields;
 /// use [`UgvParams::from_toml_str`] to also validate.
@@ -134,7 +134,7 @@ pub struct UgvParams {
     pub v_supply: f64,
 }
 
-/// The 10-element state of spec section 2 plus the heading it implies.
+/// The 10-element state of docs/UGV.md ("State, input, output") plus the heading it implies.
 ///
 /// Units: `x, y` m (CT position), `th_*` rad, `w_*` rad/s, `i_*` A, `z_*` rad (integral of
 /// the wheel-speed error).

@@ -13,7 +13,7 @@
 //! their plant as `wrong_source`; those naming no plant of this worker are counted
 //! `unknown_plant`.
 
-use crate::PlantTiming;
+use crate::{keep_at_most, PlantTiming, RTT_LOG_MAX};
 use common::drops::DropCounters;
 use common::plant_core::{PlantConfig, PlantCore, PlantSummary};
 use shell::mmsg::{RecvBatch, SendBatch};
@@ -121,7 +121,7 @@ pub(super) fn run_worker(plan: WorkerPlan, stop: Arc<AtomicBool>) -> anyhow::Res
     let mut send_errors = 0u64;
     let mut finished = 0;
     let total = slots.len();
-    // Plants that ticked or received this round: they integrate ahead once it is sent.
+    // Plants that ticked or received this round: they prestep once it is sent.
     let mut touched = Vec::with_capacity(total);
     while finished < total && !stop.load(Ordering::Relaxed) {
         // Ticks due.
@@ -137,9 +137,7 @@ pub(super) fn run_worker(plan: WorkerPlan, stop: Arc<AtomicBool>) -> anyhow::Res
             let mut local = (now() - s.offset).max(0.0);
             if s.started {
                 if let Some(due) = s.core.poll_timeout() {
-                    if s.timing.tick_late.len() < MAX_SAMPLES {
-                        s.timing.tick_late.push(local - due);
-                    }
+                    keep_at_most(&mut s.timing.tick_late, local - due, MAX_SAMPLES);
                     // `t - offset` may round just below the deadline that made the key
                     // due: the tick is then exactly at the deadline (always progress).
                     local = local.max(due);
@@ -163,7 +161,7 @@ pub(super) fn run_worker(plan: WorkerPlan, stop: Arc<AtomicBool>) -> anyhow::Res
             }
         }
         flush(&mut tx, fd, &mut send_errors);
-        integrate_ahead(&mut slots, &mut touched);
+        prestep(&mut slots, &mut touched);
         if finished >= total {
             break;
         }
@@ -202,9 +200,10 @@ pub(super) fn run_worker(plan: WorkerPlan, stop: Arc<AtomicBool>) -> anyhow::Res
                         let at = shell::clock::arrival(t, rt, r.stamp_ns) - s.offset;
                         if s.core.handle_datagram(at, r.bytes) {
                             if let Some(a) = age {
-                                if s.timing.cmd_latency.len() < MAX_SAMPLES {
-                                    s.timing.cmd_latency.push(a);
-                                }
+                                keep_at_most(&mut s.timing.cmd_latency, a, MAX_SAMPLES);
+                            }
+                            if let Some(rtt) = s.core.last_rtt() {
+                                keep_at_most(&mut s.timing.rtts, rtt, RTT_LOG_MAX);
                             }
                         }
                         // A command can finish the run (the controller's done flag).
@@ -228,7 +227,7 @@ pub(super) fn run_worker(plan: WorkerPlan, stop: Arc<AtomicBool>) -> anyhow::Res
             }
         }
         flush(&mut tx, fd, &mut send_errors);
-        integrate_ahead(&mut slots, &mut touched);
+        prestep(&mut slots, &mut touched);
     }
     // Stop whatever still runs (the robot ends stopped), then report.
     let t = now();
@@ -240,10 +239,7 @@ pub(super) fn run_worker(plan: WorkerPlan, stop: Arc<AtomicBool>) -> anyhow::Res
     flush(&mut tx, fd, &mut send_errors);
     let plants = slots
         .into_iter()
-        .map(|mut s| {
-            s.timing.rtts = s.core.counters().rtts.clone();
-            (s.k, s.core.summary(), s.timing)
-        })
+        .map(|s| (s.k, s.core.summary(), s.timing))
         .collect();
     Ok(WorkerResult {
         plants,
@@ -282,9 +278,9 @@ fn queue(core: &mut PlantCore, to: SocketAddr, tx: &mut SendBatch, fd: RawFd, er
     }
 }
 
-/// Idle work once a round's packets are sent: each plant that ticked or received
-/// integrates ahead to its next tick ([`PlantCore::handle_idle`]).
-fn integrate_ahead(slots: &mut [Slot], touched: &mut Vec<usize>) {
+/// Idle work once a round's packets are sent: each plant that ticked or received presteps
+/// to its next tick ([`PlantCore::handle_idle`]).
+fn prestep(slots: &mut [Slot], touched: &mut Vec<usize>) {
     for i in touched.drain(..) {
         slots[i].core.handle_idle();
     }

@@ -1,13 +1,14 @@
-//! Integrating ahead while idle: a copy of the robot advanced to a future instant (the
-//! next sampling tick), valid while nothing changes the held command, so that reaching the
-//! instant costs a swap instead of the integration. Used by
-//! [`crate::plant_core::PlantCore::handle_idle`].
+//! Prestepping: a copy of the robot integrated ahead, while the plant is idle, to a future
+//! instant (the next sampling tick), valid while nothing changes the held command, so that
+//! reaching the instant costs a swap instead of the integration. Used by the simulated
+//! robot ([`crate::plant_core::SimulatedUgv`]) for the session's idle work
+//! ([`crate::plant_core::PlantSession::handle_idle`]).
 
 use super::Ugv;
 
-/// A robot integrated ahead to one instant (see the module docs).
+/// A copy of the robot integrated ahead to one instant (see the module docs).
 #[derive(Debug, Clone, Default)]
-pub struct Lookahead {
+pub struct Prestep {
     /// The copy (its allocation is kept between uses).
     spare: Option<Box<Ugv>>,
     /// The instant the copy was integrated to; valid only with `valid`.
@@ -16,7 +17,7 @@ pub struct Lookahead {
     adopted: u64,
 }
 
-impl Lookahead {
+impl Prestep {
     /// Integrate a copy of `ugv`, which is at time `from`, to `to` (nothing if `to <= from`
     /// or the copy is already there).
     pub fn prepare(&mut self, ugv: &Ugv, from: f64, to: f64) {
@@ -72,27 +73,27 @@ mod tests {
     fn adopting_equals_integrating_in_one_go() {
         let mut direct = moving();
         let mut via = moving();
-        let mut la = Lookahead::default();
-        la.prepare(&via, 0.05, 0.06);
-        assert_eq!(la.adopt(&mut via, 0.05, 0.059), None, "not there yet");
-        assert_eq!(la.adopt(&mut via, 0.05, 0.061), Some(0.06));
+        let mut pre = Prestep::default();
+        pre.prepare(&via, 0.05, 0.06);
+        assert_eq!(pre.adopt(&mut via, 0.05, 0.059), None, "not there yet");
+        assert_eq!(pre.adopt(&mut via, 0.05, 0.061), Some(0.06));
         direct.step(0.06 - 0.05);
         assert_eq!(direct.state, via.state);
-        assert_eq!(la.adopt(&mut via, 0.06, 0.07), None, "used once");
+        assert_eq!(pre.adopt(&mut via, 0.06, 0.07), None, "used once");
     }
 
     #[test]
     fn an_invalidated_copy_is_not_adopted() {
         let mut u = moving();
-        let mut la = Lookahead::default();
-        la.prepare(&u, 0.05, 0.06);
-        la.invalidate();
+        let mut pre = Prestep::default();
+        pre.prepare(&u, 0.05, 0.06);
+        pre.invalidate();
         let before = u.state;
-        assert_eq!(la.adopt(&mut u, 0.05, 0.06), None);
+        assert_eq!(pre.adopt(&mut u, 0.05, 0.06), None);
         assert_eq!(u.state, before);
-        la.prepare(&u, 0.06, 0.06);
+        pre.prepare(&u, 0.06, 0.06);
         assert_eq!(
-            la.adopt(&mut u, 0.05, 0.06),
+            pre.adopt(&mut u, 0.05, 0.06),
             None,
             "an empty interval prepares nothing"
         );

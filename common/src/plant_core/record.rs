@@ -1,0 +1,131 @@
+//! What a plant session reports: a trajectory row per tick, how the run ended, its
+//! counters, and the run's summary (`plant --summary-json`).
+
+use crate::drops::DropCounters;
+use crate::geom::{Command, Pose};
+use crate::reservoir::Reservoir;
+
+/// One trajectory row, logged at every sampling tick: the robot's pose as well as it is
+/// known ([`super::Robot::pose`]: the ground truth of a simulation).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrajectoryRow {
+    pub t: f64,
+    pub pose: Pose,
+    /// Actual body velocity.
+    pub vel: Command,
+    /// The held command.
+    pub cmd: Command,
+    /// Last measured RTT (s), NaN before the first.
+    pub rtt: f64,
+    /// Distance to the path (m).
+    pub dist: f64,
+    /// Arc length of the closest path point (m).
+    pub progress: f64,
+}
+
+impl TrajectoryRow {
+    pub const CSV_HEADER: &'static str = "t,x,y,phi,v,omega,v_ref,omega_ref,rtt,dist";
+
+    /// The row as CSV (no newline).
+    pub fn to_csv(&self) -> String {
+        format!(
+            "{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6}",
+            self.t,
+            self.pose.x,
+            self.pose.y,
+            self.pose.phi,
+            self.vel.v,
+            self.vel.omega,
+            self.cmd.v,
+            self.cmd.omega,
+            self.rtt,
+            self.dist
+        )
+    }
+}
+
+/// How the run ended.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Finish {
+    pub reached_goal: bool,
+    /// Plant time at the end (s).
+    pub t: f64,
+    pub why: FinishReason,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FinishReason {
+    /// The robot's position arrived at the goal.
+    Goal,
+    /// The controller flagged the path done.
+    ControllerDone,
+    /// `max_time` elapsed.
+    Timeout,
+    /// The caller stopped the run (shutdown).
+    Stopped,
+}
+
+/// Counters kept by the plant session.
+#[derive(Debug, Clone, Default)]
+pub struct PlantCounters {
+    pub samples: u64,
+    pub resends: u64,
+    pub commands_applied: u64,
+    pub watchdog_stops: u64,
+    pub drops: DropCounters,
+    /// Every RTT measured (s), in bounded memory: exact count, mean, std, min and max;
+    /// quantiles exact up to [`RTT_SAMPLE_KEPT`] RTTs, from a uniform sample beyond.
+    pub rtt: Reservoir,
+}
+
+/// RTTs sampled for the quantiles of the summary (160 kB; 200 s of a run at 10 ms exactly).
+pub const RTT_SAMPLE_KEPT: usize = 20_000;
+
+/// Drop reasons that are not malformed datagrams.
+pub(super) const NON_MALFORMED: &[&str] = &[
+    "stale",
+    "wrong_source",
+    "wrong_kind",
+    "wrong_plant",
+    "wrong_epoch",
+    "after_finish",
+    "unknown_sample",
+    "echo_mismatch",
+];
+
+/// The plant's run summary (`plant --summary-json`). Seconds and metres.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct PlantSummary {
+    pub reached_goal: bool,
+    pub finish: Option<String>,
+    pub j1: f64,
+    pub j2: f64,
+    pub j: f64,
+    pub w1: f64,
+    pub w2: f64,
+    pub samples: u64,
+    pub commands_applied: u64,
+    pub resends: u64,
+    pub watchdog_stops: u64,
+    pub rtt_count: u64,
+    pub rtt_mean_s: f64,
+    pub rtt_std_s: f64,
+    pub rtt_p50_s: f64,
+    pub rtt_p99_s: f64,
+    pub rtt_min_s: f64,
+    pub rtt_max_s: f64,
+    pub dropped_malformed: u64,
+    pub dropped_stale: u64,
+    pub drops: DropCounters,
+    pub path: String,
+    pub path_length_m: f64,
+    pub period_s: f64,
+    /// The robot's pose at the end (after the coast).
+    pub final_pose: Pose,
+    /// Distance the robot coasted from the end of the run to rest (m); 0 for a robot that
+    /// cannot coast ahead of the clock ([`super::Robot::coast_to`]).
+    pub coast_m: f64,
+    /// Labels given by the caller (the plant cannot know them).
+    pub middleware: String,
+    pub rtt_model: String,
+}
