@@ -12,7 +12,7 @@ use common::geom::Command as Cmd;
 use common::gsm::GsmConfig;
 use common::path::Path;
 use common::plant_core::{PlantConfig, PlantCore};
-use common::rtt::{Impairer, RttModel, RttSpec, SplitPolicy};
+use common::rtt::{RttModel, RttPairing, RttSpec, SplitPolicy};
 use common::tracker::QcParams;
 use common::ugv::{Ugv, UgvParams};
 use std::io::Write;
@@ -38,7 +38,7 @@ fn set_a(seed: u64) -> anyhow::Result<(f64, f64, Commands)> {
     });
     let mut plant = PlantCore::new(PlantConfig::default(), p, path);
     let model = RttModel::new(&RttSpec::BuiltinIspace, None, seed, 0.0)?;
-    let mut imp: Impairer<u32> = Impairer::new(model, SplitPolicy::Uplink);
+    let mut imp: RttPairing<u32> = RttPairing::new(model, SplitPolicy::Uplink);
     let mut cmds = Vec::with_capacity(4096);
     let t0 = Instant::now();
     common::sim::run_loop(

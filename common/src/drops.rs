@@ -1,4 +1,7 @@
-//! Counters of dropped datagrams and other rejected inputs, keyed by a static reason name.
+//! Counters of the datagrams and other inputs the plant and the controller reject, keyed by
+//! a static reason name ([`DropCounters`]). What the network between them (netem-proxy, or
+//! the simulator's network) drops is counted apart, by [`crate::rtt::DropReason`], in
+//! [`crate::rtt::NetworkDrops`].
 
 use serde::Serialize;
 use std::collections::BTreeMap;

@@ -4,7 +4,8 @@
 //! path trackers ([`tracker`]), costs ([`cost`]), the Gain Scheduler Middleware ([`gsm`]),
 //! RTT models and the delay-link scheduler ([`rtt`]), the wire codec ([`wire`]) and the
 //! session state machines of the plant ([`plant_core`]) and the controller
-//! ([`controller_core`]). Nothing reads a clock or touches a socket: time is passed in as
+//! ([`controller_core`]), and the proxy's decisions ([`proxy_core`], which is also the
+//! network of the virtual-time simulator [`sim`]). Nothing reads a clock or touches a socket: time is passed in as
 //! `now` (seconds, `f64`, on the caller's clock) and randomness as explicit seeds, so the
 //! same cores run under the wall clock (the binaries) and under a virtual clock (tests and
 //! the simulator).
@@ -23,6 +24,7 @@ pub mod geom;
 pub mod gsm;
 pub mod path;
 pub mod plant_core;
+pub mod proxy_core;
 pub mod reservoir;
 pub mod rtt;
 pub mod sim;

@@ -1,130 +1,60 @@
 //! The deterministic virtual-time driver of the loop: the same [`PlantCore`] and
-//! [`ControllerCore`] the binaries run, connected by a simulated network. One driver,
-//! [`run_loop_impaired`], serves every simulated run: each datagram goes through the
-//! proxy's own impairment pipeline ([`Impairments`]: loss, bursty loss, rate limit, FIFO,
-//! duplication, corruption), whose delay comes from a caller-supplied function (seeded RTT
-//! models plug in here). [`run_loop`] is the same driver with no impairment.
+//! [`ControllerCore`] the binaries run, connected by the same network core netem-proxy
+//! runs ([`ProxyCore`], keyed by plant id): its flow table, its impairments (loss, bursty
+//! loss, rate limit, FIFO, duplication, corruption), its delays (the seeded RTT model with
+//! per-flow pairing, or any [`DelaySource`]) and its release queue, which is the one event
+//! queue of the run. [`run_loop_net`] drives a core the caller built (as `ispace sim`
+//! does, with the proxy's RTT pairing and impairments); [`run_loop`] builds one with no
+//! impairment around a per-direction delay function.
 //!
-//! Events are processed in time order (ties in insertion order), so a run is a pure
-//! function of its inputs and seeds.
+//! Each datagram is handed to the core at its virtual arrival instant; the earliest of the
+//! next release and the plant's next tick is processed first (a release first on a tie,
+//! releases in time order, ties in arrival order), so a run is a pure function of its
+//! inputs and seeds. The controller sees each flow as one peer (the flow id), as it sees
+//! each upstream socket of the proxy.
 
 use crate::controller_core::ControllerCore;
 use crate::plant_core::{PlantCore, TrajectoryRow};
-use crate::rtt::{DropCounts, Impairments};
-use std::cmp::Ordering;
-use std::collections::BinaryHeap;
+use crate::proxy_core::{DelayFn, DelaySource, Origin, ProxyCore, ProxyCoreConfig};
+use crate::rtt::{DropReason, Impairments, NetworkDrops};
 
 pub use crate::rtt::Dir;
 
 /// Drop reason of a datagram for which the delay function returned `None`.
-pub const DROP_DELAY_NONE: &str = "delay_none";
+pub const DROP_DELAY_NONE: &str = DropReason::DelayNone.as_str();
 
-struct Event {
-    t: f64,
-    order: u64,
-    dir: Dir,
-    bytes: Vec<u8>,
-}
-
-impl PartialEq for Event {
-    fn eq(&self, other: &Self) -> bool {
-        self.cmp(other) == Ordering::Equal
-    }
-}
-impl Eq for Event {}
-impl PartialOrd for Event {
-    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
-        Some(self.cmp(other))
-    }
-}
-impl Ord for Event {
-    // Reversed: BinaryHeap is a max-heap and we want the earliest event first.
-    fn cmp(&self, other: &Self) -> Ordering {
-        other
-            .t
-            .total_cmp(&self.t)
-            .then_with(|| other.order.cmp(&self.order))
-    }
-}
-
-/// The simulated network: the queue of datagrams in flight, the impairments and the drops.
-struct Net<'a, D> {
-    queue: BinaryHeap<Event>,
-    order: u64,
-    impair: &'a mut Impairments,
-    delay: D,
-    /// `[up, down]`.
-    drops: [DropCounts; 2],
-}
-
-impl<D: FnMut(Dir) -> Option<f64>> Net<'_, D> {
-    /// Send `bytes` at `now` in `dir`: impair it, draw its delay, queue its copies.
-    fn send(&mut self, now: f64, dir: Dir, bytes: Vec<u8>) {
-        let delay = &mut self.delay;
-        let mut lost = false;
-        let copies = self.impair.apply(now, dir, bytes, || match delay(dir) {
-            Some(d) => d.max(0.0),
-            None => {
-                lost = true;
-                f64::INFINITY
-            }
-        });
-        let counts = &mut self.drops[usize::from(dir == Dir::Down)];
-        match copies {
-            Err(reason) => counts.add_n(reason, 1),
-            Ok(_) if lost => counts.add_n(DROP_DELAY_NONE, 1),
-            Ok(copies) => {
-                for (at, bytes) in copies {
-                    self.order += 1;
-                    self.queue.push(Event {
-                        t: at.max(now),
-                        order: self.order,
-                        dir,
-                        bytes,
-                    });
-                }
-            }
-        }
-    }
-}
-
-/// Run the loop in virtual time until the plant finishes. `impair` decides loss,
-/// duplication, corruption, order and rate per direction, as `netem-proxy` does; `delay(dir)`
-/// draws each surviving datagram's one-way delay in seconds, or `None` to lose it. Every
-/// ground-truth row is passed to `on_row`. Returns the datagrams the network dropped, by
-/// reason, as `[up, down]`.
-pub fn run_loop_impaired(
+/// Run the loop in virtual time until the plant finishes, through `net` (its client key is
+/// the plant id). Every ground-truth row is passed to `on_row`. Returns the datagrams the
+/// network dropped, by reason, as `[up, down]`; the rest of `net`'s counters stay there.
+pub fn run_loop_net<D: DelaySource>(
     plant: &mut PlantCore,
     controller: &mut ControllerCore<u32>,
-    impair: &mut Impairments,
-    delay: impl FnMut(Dir) -> Option<f64>,
+    net: &mut ProxyCore<u32, D>,
     mut on_row: impl FnMut(&TrajectoryRow),
-) -> [DropCounts; 2] {
-    let mut net = Net {
-        queue: BinaryHeap::new(),
-        order: 0,
-        impair,
-        delay,
-        drops: [DropCounts::default(), DropCounts::default()],
-    };
+) -> [NetworkDrops; 2] {
+    let client = plant.config().plant_id;
     while plant.finished().is_none() {
         let Some(tick) = plant.poll_timeout() else {
             break;
         };
         let now;
-        match net.queue.peek() {
-            Some(ev) if ev.t <= tick => {
-                let Some(ev) = net.queue.pop() else { break };
-                now = ev.t;
-                match ev.dir {
+        match net.poll_timeout() {
+            Some(at) if at <= tick => {
+                now = at;
+                let Some(tx) = net.poll_transmit(now) else {
+                    break;
+                };
+                net.handle_sent(tx.dir, tx.at, now, true);
+                match tx.dir {
                     Dir::Up => {
-                        controller.handle_datagram(now, 0, &ev.bytes);
-                        while let Some((_, reply)) = controller.poll_transmit() {
-                            net.send(now, Dir::Down, reply);
+                        let peer = u32::try_from(tx.flow).expect("fewer than 2^32 flows");
+                        controller.handle_datagram(now, peer, &tx.payload);
+                        while let Some((peer, reply)) = controller.poll_transmit() {
+                            net.handle_datagram(now, Origin::Upstream(u64::from(peer)), &reply);
                         }
                     }
                     Dir::Down => {
-                        plant.handle_datagram(now, &ev.bytes);
+                        plant.handle_datagram(now, &tx.payload);
                     }
                 }
             }
@@ -134,24 +64,35 @@ pub fn run_loop_impaired(
             }
         }
         while let Some(pkt) = plant.poll_transmit() {
-            net.send(now, Dir::Up, pkt);
+            net.handle_datagram(now, Origin::Client(client), &pkt);
         }
+        // No sockets to open or close in virtual time.
+        while net.poll_event().is_some() {}
         while let Some(row) = plant.poll_row() {
             on_row(&row);
         }
     }
-    net.drops
+    [net.drops(Dir::Up).clone(), net.drops(Dir::Down).clone()]
 }
 
-/// [`run_loop_impaired`] with no impairment: `delay(dir)` alone delays or loses each
-/// datagram.
+/// A network core with netem-proxy's default bounds, `impair`, and delays from
+/// `delay(dir)`: a delay in seconds, or `None` to lose the datagram.
+pub fn net_with<F: FnMut(Dir) -> Option<f64>>(
+    impair: Impairments,
+    delay: F,
+) -> ProxyCore<u32, DelayFn<F>> {
+    ProxyCore::new(ProxyCoreConfig::default(), impair, DelayFn(delay))
+}
+
+/// [`run_loop_net`] with no impairment: `delay(dir)` alone delays or loses each datagram.
 pub fn run_loop(
     plant: &mut PlantCore,
     controller: &mut ControllerCore<u32>,
     delay: impl FnMut(Dir) -> Option<f64>,
     on_row: impl FnMut(&TrajectoryRow),
 ) {
-    run_loop_impaired(plant, controller, &mut Impairments::none(), delay, on_row);
+    let mut net = net_with(Impairments::none(), delay);
+    run_loop_net(plant, controller, &mut net, on_row);
 }
 
 #[cfg(test)]
@@ -218,19 +159,37 @@ mod tests {
     }
 
     fn run_model(middleware: &str, extra: f64, seed: u64) -> PlantSummary {
-        use crate::rtt::{Impairer, RttModel, RttSpec, SplitPolicy};
+        use crate::rtt::{RttModel, RttPairing, RttSpec, SplitPolicy};
         let path = Path::builtin("ispace").unwrap();
         let mut plant = PlantCore::new(PlantConfig::default(), UgvParams::ana2(), path.clone());
         let mut ctrl = controller(&path, middleware);
         let model = RttModel::new(&RttSpec::BuiltinIspace, None, seed, extra).unwrap();
-        let mut imp: Impairer<u64> = Impairer::new(model, SplitPolicy::Uplink);
+        let pairing = RttPairing::new(model, SplitPolicy::Uplink);
+        let mut net = ProxyCore::new(ProxyCoreConfig::default(), Impairments::none(), pairing);
+        run_loop_net(&mut plant, &mut ctrl, &mut net, |_| {});
+        plant.summary()
+    }
+
+    #[test]
+    fn the_cores_rtt_pairing_draws_as_a_delay_function_of_the_same_model() {
+        use crate::rtt::{RttModel, RttPairing, RttSpec, SplitPolicy};
+        let through_core = run_model("gsm", 0.35, 4);
+        let path = Path::builtin("ispace").unwrap();
+        let mut plant = PlantCore::new(PlantConfig::default(), UgvParams::ana2(), path.clone());
+        let mut ctrl = controller(&path, "gsm");
+        let model = RttModel::new(&RttSpec::BuiltinIspace, None, 4, 0.35).unwrap();
+        let mut p: RttPairing<u32> = RttPairing::new(model, SplitPolicy::Uplink);
         run_loop(
             &mut plant,
             &mut ctrl,
-            |d| Some(imp.delay_for(&0, d).delay),
+            |d| Some(p.delay_for(&0, d).delay),
             |_| {},
         );
-        plant.summary()
+        let plain = plant.summary();
+        assert_eq!(
+            (through_core.j.to_bits(), through_core.samples),
+            (plain.j.to_bits(), plain.samples)
+        );
     }
 
     #[test]
@@ -262,19 +221,14 @@ mod tests {
         let mut ctrl = controller(&path, "gsm");
         let mut n = 0u64;
         // Lose every 10th uplink datagram.
-        let drops = run_loop_impaired(
-            &mut plant,
-            &mut ctrl,
-            &mut Impairments::none(),
-            |d| match d {
-                Dir::Up => {
-                    n += 1;
-                    (!n.is_multiple_of(10)).then_some(0.1)
-                }
-                Dir::Down => Some(0.0),
-            },
-            |_| {},
-        );
+        let mut net = net_with(Impairments::none(), |d| match d {
+            Dir::Up => {
+                n += 1;
+                (!n.is_multiple_of(10)).then_some(0.1)
+            }
+            Dir::Down => Some(0.0),
+        });
+        let drops = run_loop_net(&mut plant, &mut ctrl, &mut net, |_| {});
         let s = plant.summary();
         assert!(s.reached_goal, "{s:?}");
         assert!(s.resends > 0);
@@ -284,18 +238,14 @@ mod tests {
         assert!(s.rtt_min_s >= 0.1 - 1e-9);
     }
 
-    fn run_impaired(d: crate::rtt::DirImpairments, seed: u64) -> (PlantSummary, [DropCounts; 2]) {
+    fn run_impaired(d: crate::rtt::DirImpairments, seed: u64) -> (PlantSummary, [NetworkDrops; 2]) {
         let path = Path::builtin("ispace").unwrap();
         let mut ctrl = controller(&path, "gsm");
         let mut plant = PlantCore::new(PlantConfig::default(), UgvParams::ana2(), path);
-        let mut imp = Impairments::new(d, d, seed);
-        let drops = run_loop_impaired(
-            &mut plant,
-            &mut ctrl,
-            &mut imp,
-            |dir| Some(if dir == Dir::Up { 0.24 } else { 0.0 }),
-            |_| {},
-        );
+        let mut net = net_with(Impairments::new(d, d, seed), |dir| {
+            Some(if dir == Dir::Up { 0.24 } else { 0.0 })
+        });
+        let drops = run_loop_net(&mut plant, &mut ctrl, &mut net, |_| {});
         (plant.summary(), drops)
     }
 

@@ -1,14 +1,15 @@
 //! `ispace sim`: the same run as `ispace run`, in virtual time. The plant and controller
 //! cores are the ones the binaries run (`common::plant_core`, `common::controller_core`);
-//! the network is the proxy's own delay law (`common::rtt::Impairer`) and impairments
-//! (`common::rtt::Impairments`, from the same `--loss`, `--gilbert`, ... flags netem-proxy
-//! takes) applied by `common::sim::run_loop_impaired`. Deterministic for a seed.
+//! the network is the proxy's own core (`common::proxy_core::ProxyCore`: its delay law with
+//! `common::rtt::RttPairing`, its impairments from the same `--loss`, `--gilbert`, ...
+//! flags netem-proxy takes) driven by `common::sim::run_loop_net`. Deterministic for a seed.
 
 use crate::run::RunArgs;
 use anyhow::Context;
 use common::controller_core::{ControllerConfig, ControllerCore, ControllerCounters};
 use common::plant_core::{PlantConfig, PlantCore, PlantSummary, TrajectoryRow};
-use common::rtt::{Dir, DropCounts, ImpairCounts, Impairer, SplitPolicy};
+use common::proxy_core::{ProxyCore, ProxyCoreConfig};
+use common::rtt::{Dir, ImpairCounts, NetworkDrops, RttPairing, SplitPolicy};
 use common::ugv::UgvParams;
 use serde_json::{json, Value};
 use shell::exit::config_err;
@@ -19,7 +20,7 @@ pub struct SimOutcome {
     pub summary: PlantSummary,
     pub controller: ControllerCounters,
     /// What the simulated network dropped, by reason: `[up, down]`.
-    pub net_drops: [DropCounts; 2],
+    pub net_drops: [NetworkDrops; 2],
     /// Duplicated, corrupted and FIFO-held datagrams: `[up, down]`.
     pub net_counts: [ImpairCounts; 2],
     /// Wall time of the loop alone (s).
@@ -57,7 +58,7 @@ pub fn simulate_with(
     let path = (*ctrl_cfg.path).clone();
     let model = shell::load::rtt_model(&args.rtt, args.seed, args.extra_delay)?;
     let split = SplitPolicy::parse(&args.split).map_err(|e| config_err("--split", e))?;
-    let mut impair = args.impairments()?;
+    let impair = args.impairments()?;
     let plant_cfg = PlantConfig {
         period: args.period,
         max_time: args.max_time,
@@ -68,15 +69,10 @@ pub fn simulate_with(
     };
     let mut plant = PlantCore::new(plant_cfg, robot, path);
     let mut controller: ControllerCore<u32> = ControllerCore::new(ctrl_cfg);
-    let mut impairer: Impairer<u32> = Impairer::new(model, split);
+    let pairing = RttPairing::new(model, split);
+    let mut net = ProxyCore::new(ProxyCoreConfig::default(), impair, pairing);
     let wall = std::time::Instant::now();
-    let net_drops = common::sim::run_loop_impaired(
-        &mut plant,
-        &mut controller,
-        &mut impair,
-        |dir| Some(impairer.delay_for(&0, dir).delay),
-        on_row,
-    );
+    let net_drops = common::sim::run_loop_net(&mut plant, &mut controller, &mut net, on_row);
     let wall_s = wall.elapsed().as_secs_f64();
     let mut summary = plant.summary();
     summary.middleware = args.ctrl.middleware.clone();
@@ -85,7 +81,7 @@ pub fn simulate_with(
         summary,
         controller: controller.counters().clone(),
         net_drops,
-        net_counts: [impair.counts(Dir::Up), impair.counts(Dir::Down)],
+        net_counts: [net.impair_counts(Dir::Up), net.impair_counts(Dir::Down)],
         wall_s,
     })
 }

@@ -7,7 +7,8 @@ use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::time::Duration;
 
-use common::rtt::{DirImpairments, RttSpec, SplitPolicy};
+use common::proxy_core::ProxyCoreConfig;
+use common::rtt::{DirImpairments, Impairments, RttSpec, SplitPolicy};
 use thiserror::Error;
 
 /// Largest UDP payload over IPv4.
@@ -101,6 +102,23 @@ impl ProxyConfig {
             impair_up: DirImpairments::default(),
             impair_down: DirImpairments::default(),
         }
+    }
+
+    /// The bounds of the datapath's [`common::proxy_core::ProxyCore`]: `max_flows`,
+    /// `idle_timeout`, `queue`, `max_datagram`, and recording on with `record`.
+    pub fn core_config(&self) -> ProxyCoreConfig {
+        ProxyCoreConfig {
+            max_flows: self.max_flows,
+            idle_timeout: self.idle_timeout.as_secs_f64(),
+            queue: self.queue,
+            max_datagram: self.max_datagram,
+            record: self.record.is_some(),
+        }
+    }
+
+    /// The impairments of both directions, seeded with `seed`.
+    pub fn impairments(&self) -> Impairments {
+        Impairments::new(self.impair_up, self.impair_down, self.seed)
     }
 
     /// Check the numeric limits.

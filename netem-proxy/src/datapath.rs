@@ -13,36 +13,47 @@
 //!    the release does not meet a cold kernel path;
 //! 2. drains each readable socket with `recvmmsg` ([`RecvBatch`], up to [`BATCH`] per
 //!    call, at most [`MAX_BATCHES`] calls per socket per iteration) and hands every
-//!    datagram to the [`Core`] (impairments, delay, queue) with its KERNEL arrival instant
-//!    (`SO_TIMESTAMPNS`, see [`shell::clock::arrival`]), so the delay runs from when the datagram reached
-//!    the proxy's socket and the proxy's own wake-up is not added to it; a datagram whose
-//!    delay has already passed is due at once;
-//! 3. after every batch, sends everything due with `sendmmsg` ([`SendBatch::send_all`]),
-//!    one run of calls per run of datagrams through the same socket, so a zero-delay
-//!    datagram leaves in the iteration it arrived in.
+//!    datagram to the [`ProxyCore`] (flow, impairments, delay, queue: every decision) with
+//!    its KERNEL arrival instant (`SO_TIMESTAMPNS`, see [`shell::clock::arrival`]) on the
+//!    core's clock, so the delay runs from when the datagram reached the proxy's socket
+//!    and the proxy's own wake-up is not added to it; a datagram whose delay has already
+//!    passed is due at once;
+//! 3. after every batch, follows the core's flow events (opens the upstream socket of a
+//!    new flow and watches it, unwatches and closes an evicted flow's, [`Upstreams`]),
+//!    writes its `--record` lines, and sends everything due with `sendmmsg`
+//!    ([`SendBatch::send_all`]), one run of calls per run of datagrams through the same
+//!    socket, so a zero-delay datagram leaves in the iteration it arrived in; each outcome
+//!    goes back to the core;
+//! 4. once a second, asks the core to evict idle flows.
 //!
-//! No locks, channels or cross-thread wake-ups per datagram.
+//! The thread owns the sockets and the clock ([`Clock`]: the core's seconds since the
+//! proxy started), the core owns the decisions. No locks, channels or cross-thread
+//! wake-ups per datagram.
 
 use std::io;
-use std::net::UdpSocket;
+use std::net::{SocketAddr, UdpSocket};
 use std::os::fd::{AsRawFd, RawFd};
 use std::sync::Arc;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
-use shell::clock::{arrival, receipt};
-
-use common::rtt::Released;
-
-use crate::core::{Core, NewFlow, Packet, Target};
-use crate::epoll::{Epoll, EventFd, TimerFd};
-use crate::flows::Flow;
+use common::proxy_core::{FlowEvent, FlowId, Origin, ProxyCore, Transmit};
+use common::rtt::{Dir, RttPairing};
+use shell::clock::{arrival, Clock};
 use shell::mmsg::{self, RecvBatch, SendBatch};
 use shell::warm::PathWarmer;
+
+use crate::config::ProxyConfig;
+use crate::epoll::{Epoll, EventFd, TimerFd};
+use crate::record::Recorder;
+use crate::report::Finished;
+use crate::upstreams::Upstreams;
 
 /// Datagrams per `recvmmsg` call.
 pub const BATCH: usize = 64;
 /// `recvmmsg` calls per readable socket per loop iteration (fairness between sockets).
 pub const MAX_BATCHES: usize = 8;
+/// Seconds between two idle-flow checks.
+const IDLE_CHECK: f64 = 1.0;
 
 const LISTEN: u64 = 0;
 const TIMER: u64 = 1;
@@ -54,7 +65,7 @@ const FLOW0: u64 = 3;
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Source {
     Listen,
-    Flow(u64),
+    Flow(FlowId),
 }
 
 impl Source {
@@ -80,16 +91,17 @@ impl std::fmt::Display for Source {
 
 /// The state owned by the datapath thread.
 pub struct Datapath {
-    core: Core,
+    core: ProxyCore<SocketAddr>,
+    clock: Clock,
     listen: UdpSocket,
+    upstreams: Upstreams,
+    recorder: Option<Recorder>,
     ep: Epoll,
     timer: TimerFd,
     bell: Arc<EventFd>,
     rb: RecvBatch,
     sb: SendBatch,
-    due: Vec<Released<Packet>>,
-    evicted: Vec<Flow>,
-    created: Vec<NewFlow>,
+    due: Vec<Transmit<SocketAddr>>,
     spin: f64,
     /// `--linger-us` (s), and until when (core time) the thread polls for a reply.
     linger: f64,
@@ -101,13 +113,15 @@ pub struct Datapath {
     warmed_for: f64,
     last_sent: f64,
     armed_for: Option<f64>,
-    last_evict: Instant,
+    last_idle_check: f64,
 }
 
-fn fd_of(listen: RawFd, p: &Packet) -> RawFd {
-    match &p.target {
-        Target::Upstream(s) => s.as_raw_fd(),
-        Target::Client(_) => listen,
+/// The socket a datagram leaves through: its flow's upstream socket, or the listening
+/// socket towards its client; `None` if the flow has no open socket.
+fn fd_of(listen: RawFd, ups: &Upstreams, t: &Transmit<SocketAddr>) -> Option<RawFd> {
+    match t.dir {
+        Dir::Up => ups.fd(t.flow),
+        Dir::Down => Some(listen),
     }
 }
 
@@ -117,9 +131,15 @@ fn fd_of(listen: RawFd, p: &Packet) -> RawFd {
 pub const LISTEN_RCVBUF: libc::c_int = 8 << 20;
 
 impl Datapath {
-    /// Set up the epoll set around `listen` (made non-blocking). Returns the datapath and
-    /// the doorbell that stops it.
-    pub fn new(core: Core, listen: UdpSocket) -> io::Result<(Self, Arc<EventFd>)> {
+    /// Set up the epoll set around `listen` (made non-blocking) and the core of `cfg` with
+    /// its delays from `pairing`; the clock starts now. Returns the datapath and the
+    /// doorbell that stops it.
+    pub fn new(
+        cfg: &ProxyConfig,
+        pairing: RttPairing<FlowId>,
+        recorder: Option<Recorder>,
+        listen: UdpSocket,
+    ) -> io::Result<(Self, Arc<EventFd>)> {
         listen.set_nonblocking(true)?;
         mmsg::set_rcvbuf(listen.as_raw_fd(), LISTEN_RCVBUF);
         if let Err(e) = mmsg::enable_timestamps(listen.as_raw_fd()) {
@@ -131,41 +151,43 @@ impl Datapath {
         ep.add(listen.as_raw_fd(), LISTEN)?;
         ep.add(timer.raw(), TIMER)?;
         ep.add(bell.raw(), BELL)?;
-        let slot = core.cfg.max_datagram + 1;
-        let spin = core.cfg.spin_margin.as_secs_f64();
-        let linger = core.cfg.linger.as_secs_f64();
-        let warm_lead = core.cfg.warm_lead.as_secs_f64();
+        // One byte more than the largest datagram accepted: a longer one arrives truncated
+        // to `max_datagram + 1` bytes, which the core drops as `oversize`.
+        let slot = cfg.max_datagram + 1;
+        let warm_lead = cfg.warm_lead.as_secs_f64();
         let warmer = if warm_lead > 0.0 {
             Some(PathWarmer::new()?)
         } else {
             None
         };
         let dp = Self {
-            core,
+            core: ProxyCore::new(cfg.core_config(), cfg.impairments(), pairing),
+            clock: Clock::start(),
             listen,
+            upstreams: Upstreams::new(cfg.upstream),
+            recorder,
             ep,
             timer,
             bell: bell.clone(),
             rb: RecvBatch::with_slot(BATCH, slot),
             sb: SendBatch::with_slot(BATCH, slot),
             due: Vec::with_capacity(BATCH),
-            evicted: Vec::new(),
-            created: Vec::new(),
-            spin,
-            linger,
+            spin: cfg.spin_margin.as_secs_f64(),
+            linger: cfg.linger.as_secs_f64(),
             linger_until: f64::NEG_INFINITY,
             warmer,
             warm_lead,
             warmed_for: f64::NAN,
             last_sent: f64::NEG_INFINITY,
             armed_for: None,
-            last_evict: Instant::now(),
+            last_idle_check: 0.0,
         };
         Ok((dp, bell))
     }
 
-    /// Run until the doorbell rings; returns the core (for the report) or a fatal error.
-    pub fn run(mut self) -> io::Result<Core> {
+    /// Run until the doorbell rings; returns the core's report (everything still queued
+    /// dropped as `shutdown`, the record flushed) or a fatal error.
+    pub fn run(mut self) -> io::Result<Finished> {
         let mut ready = Vec::with_capacity(256);
         loop {
             let timeout = self.plan_wait()?;
@@ -179,34 +201,50 @@ impl Datapath {
                     }
                     BELL => {
                         let _ = self.ep.delete(self.bell.raw());
-                        self.core.warm_ups = self.warmer.as_ref().map_or(0, |w| w.sent());
-                        return Ok(self.core);
+                        return Ok(self.finish());
                     }
                     t => self.drain(Source::Flow(t - FLOW0)),
                 }
             }
             self.release_due();
-            if self.last_evict.elapsed() >= Duration::from_secs(1) {
-                self.last_evict = Instant::now();
-                let ev = self.core.flows.evict_idle(self.last_evict);
-                self.core.forget(&ev);
-                self.evicted.extend(ev);
-                self.unregister_evicted();
+            let now = self.clock.now();
+            if now - self.last_idle_check >= IDLE_CHECK {
+                self.last_idle_check = now;
+                self.core.handle_idle_check(now);
+                self.follow_core();
             }
+        }
+    }
+
+    fn finish(mut self) -> Finished {
+        let duration_s = self.clock.now();
+        self.follow_core();
+        let record_lines = match self.recorder.as_mut() {
+            Some(r) => {
+                r.flush();
+                r.lines
+            }
+            None => 0,
+        };
+        Finished {
+            core: self.core.finish(),
+            duration_s,
+            warm_ups: self.warmer.as_ref().map_or(0, |w| w.sent()),
+            record_lines,
         }
     }
 
     /// The `epoll_wait` timeout (ms) for this iteration, arming the timer if needed.
     fn plan_wait(&mut self) -> io::Result<i32> {
-        if self.core.now() < self.linger_until {
+        if self.clock.now() < self.linger_until {
             return Ok(0);
         }
-        let Some(next) = self.core.link.poll_timeout() else {
+        let Some(next) = self.core.poll_timeout() else {
             self.timer.disarm()?;
             self.armed_for = None;
             return Ok(1000);
         };
-        let now = self.core.now();
+        let now = self.clock.now();
         // Onto a path idle for over shell::warm::IDLE, the thread wakes `warm_lead` earlier, warms
         // the path once (that send itself meets the cold path) and spins from there.
         let idle = self.warmer.is_some() && now - self.last_sent > shell::warm::IDLE.as_secs_f64();
@@ -237,37 +275,31 @@ impl Datapath {
     fn drain(&mut self, src: Source) {
         let fd = match src {
             Source::Listen => self.listen.as_raw_fd(),
-            Source::Flow(id) => match self.core.flows.by_id_mut(id) {
-                Some(f) => f.upstream.as_raw_fd(),
+            Source::Flow(id) => match self.upstreams.fd(id) {
+                Some(fd) => fd,
                 None => return,
             },
         };
         for _ in 0..MAX_BATCHES {
             match self.rb.recv(fd) {
                 Ok(n) => {
-                    let (now, t_now, rt) = receipt(self.core.epoch);
+                    let (t_now, rt) = self.clock.receipt();
                     for d in self.rb.iter() {
                         let t = arrival(t_now, rt, d.stamp_ns);
-                        match src {
-                            Source::Listen => {
-                                let Some(from) = d.from else { continue };
-                                self.core.on_up(
-                                    t,
-                                    now,
-                                    from,
-                                    d.bytes,
-                                    d.truncated,
-                                    &mut self.evicted,
-                                    &mut self.created,
-                                );
-                            }
-                            Source::Flow(id) => self.core.on_down(t, now, id, d.bytes, d.truncated),
-                        }
+                        let from = match src {
+                            Source::Listen => match d.from {
+                                Some(a) => Origin::Client(a),
+                                None => continue,
+                            },
+                            Source::Flow(id) => Origin::Upstream(id),
+                        };
+                        debug_assert!(
+                            !d.truncated || d.bytes.len() > self.core.config().max_datagram
+                        );
+                        self.core.handle_datagram(t, from, d.bytes);
                     }
-                    if src == Source::Listen {
-                        self.register_new();
-                        self.unregister_evicted();
-                    } else if n > 0 {
+                    self.follow_core();
+                    if src != Source::Listen && n > 0 {
                         self.linger_until = f64::NEG_INFINITY;
                     }
                     self.release_due();
@@ -287,30 +319,47 @@ impl Datapath {
         }
     }
 
-    fn register_new(&mut self) {
-        for nf in self.created.drain(..) {
-            if let Err(e) = mmsg::enable_timestamps(nf.socket.as_raw_fd()) {
-                tracing::debug!("flow {}: no kernel arrival stamps ({e})", nf.id);
-            }
-            if let Err(e) = self.ep.add(nf.socket.as_raw_fd(), FLOW0 + nf.id) {
-                tracing::warn!("flow {}: cannot watch its upstream socket: {e}", nf.id);
+    /// Follow the core's flow events (in order: an evicted flow's socket is unwatched while
+    /// still open, so its descriptor number cannot be reused by a new flow first, then
+    /// closed) and write its `--record` lines.
+    fn follow_core(&mut self) {
+        while let Some(ev) = self.core.poll_event() {
+            match ev {
+                FlowEvent::Opened { flow, client } => match self.upstreams.open(flow) {
+                    Ok(fd) => {
+                        tracing::info!("flow {flow}: {client} <-> {}", self.upstreams.upstream());
+                        if let Err(e) = mmsg::enable_timestamps(fd) {
+                            tracing::debug!("flow {flow}: no kernel arrival stamps ({e})");
+                        }
+                        if let Err(e) = self.ep.add(fd, FLOW0 + flow) {
+                            tracing::warn!("flow {flow}: cannot watch its upstream socket: {e}");
+                        }
+                    }
+                    Err(e) => {
+                        tracing::warn!("cannot open an upstream socket for {client}: {e}");
+                        self.core.handle_open_failed(flow);
+                    }
+                },
+                FlowEvent::Evicted { flow, .. } => {
+                    tracing::info!("flow {flow} evicted (idle)");
+                    if let Some(s) = self.upstreams.remove(flow) {
+                        let _ = self.ep.delete(s.as_raw_fd());
+                    }
+                }
             }
         }
-    }
-
-    /// Unregister evicted flows' sockets while they are still open (their descriptor
-    /// numbers must not be reused by a new flow first), then drop them.
-    fn unregister_evicted(&mut self) {
-        for f in self.evicted.drain(..) {
-            let _ = self.ep.delete(f.upstream.as_raw_fd());
+        if let Some(r) = self.recorder.as_mut() {
+            while let Some(d) = self.core.poll_record() {
+                r.record(d.t, d.dir, d.flow, d.delay, d.rtt);
+            }
         }
     }
 
     /// Send everything due now, batched per destination socket.
     fn release_due(&mut self) {
-        let now = self.core.now();
-        while let Some(r) = self.core.link.poll_release(now) {
-            self.due.push(r);
+        let now = self.clock.now();
+        while let Some(t) = self.core.poll_transmit(now) {
+            self.due.push(t);
         }
         if self.due.is_empty() {
             return;
@@ -320,38 +369,41 @@ impl Datapath {
         let mut i = 0;
         while i < due.len() {
             // One run: consecutive datagrams through the same socket, at most one batch.
-            let fd = fd_of(listen, &due[i].payload);
+            let fd = fd_of(listen, &self.upstreams, &due[i]);
             let mut run = 0;
-            for r in due[i..]
-                .iter()
-                .take_while(|r| fd_of(listen, &r.payload) == fd)
-            {
-                let p = &r.payload;
-                let queued = match p.target {
-                    Target::Client(a) => self.sb.push(&p.payload, a),
-                    Target::Upstream(_) => self.sb.push_connected(&p.payload),
-                };
-                if !queued {
-                    break;
+            if fd.is_some() {
+                for t in due[i..]
+                    .iter()
+                    .take_while(|t| fd_of(listen, &self.upstreams, t) == fd)
+                {
+                    let queued = match t.dir {
+                        Dir::Down => self.sb.push(&t.payload, t.client),
+                        Dir::Up => self.sb.push_connected(&t.payload),
+                    };
+                    if !queued {
+                        break;
+                    }
+                    run += 1;
                 }
-                run += 1;
             }
             let part = &due[i..i + run.max(1)];
-            if run == 0 {
-                // Cannot happen (payloads are at most the slot size); count it, go on.
+            let Some(fd) = fd.filter(|_| run > 0) else {
+                // No socket for the flow, or a payload over the slot size: neither can
+                // happen (the core keeps a flow while it has datagrams queued and checks
+                // sizes); count it, go on.
                 self.core
-                    .sent(part[0].dir, part[0].at, self.core.now(), false);
+                    .handle_sent(part[0].dir, part[0].at, self.clock.now(), false);
                 i += 1;
                 continue;
-            }
-            let sent_at = self.core.now();
+            };
+            let sent_at = self.clock.now();
             self.last_sent = sent_at;
             let core = &mut self.core;
             self.sb.send_all(fd, |k, res| {
                 if let Err(e) = &res {
                     tracing::debug!("send {} failed: {e}", part[k].dir);
                 }
-                core.sent(part[k].dir, part[k].at, sent_at, res.is_ok());
+                core.handle_sent(part[k].dir, part[k].at, sent_at, res.is_ok());
             });
             if self.linger > 0.0 && fd != listen {
                 self.linger_until = sent_at + self.linger;

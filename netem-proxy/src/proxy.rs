@@ -5,13 +5,11 @@
 //! its report.
 
 use std::future::Future;
-use std::time::Instant;
 
-use common::rtt::{Impairer, RttModel};
+use common::rtt::{RttModel, RttPairing};
 use tokio::net::UdpSocket;
 
 use crate::config::{ProxyConfig, ProxyError};
-use crate::core::Core;
 use crate::datapath::Datapath;
 use crate::record::Recorder;
 use crate::report::ProxyReport;
@@ -20,7 +18,7 @@ use shell::sched;
 /// A validated configuration with its RTT model built and record file open.
 pub struct Prepared {
     config: ProxyConfig,
-    impairer: Impairer<u64>,
+    pairing: RttPairing<u64>,
     recorder: Option<Recorder>,
     label: String,
 }
@@ -49,7 +47,7 @@ pub fn prepare(config: ProxyConfig) -> Result<Prepared, ProxyError> {
     let label = model.label();
     let recorder = config.record.as_deref().map(Recorder::create).transpose()?;
     Ok(Prepared {
-        impairer: Impairer::new(model, config.split),
+        pairing: RttPairing::new(model, config.split),
         config,
         recorder,
         label,
@@ -81,15 +79,15 @@ pub async fn run_prepared(
 ) -> Result<ProxyReport, ProxyError> {
     let Prepared {
         config: cfg,
-        impairer,
+        pairing,
         recorder,
         label,
     } = prepared;
     let listen_addr = socket.local_addr().map_err(io_err("listening socket"))?;
     let std_listen = socket.into_std().map_err(io_err("listening socket"))?;
     let realtime = cfg.realtime;
-    let core = Core::new(cfg, impairer, recorder, Instant::now());
-    let (dp, bell) = Datapath::new(core, std_listen).map_err(io_err("datapath setup"))?;
+    let (dp, bell) =
+        Datapath::new(&cfg, pairing, recorder, std_listen).map_err(io_err("datapath setup"))?;
     let (tx, mut rx) = tokio::sync::oneshot::channel();
     std::thread::Builder::new()
         .name("netem-datapath".into())
@@ -99,10 +97,10 @@ pub async fn run_prepared(
             if realtime && !rt {
                 tracing::info!("datapath thread: SCHED_FIFO refused; running at normal priority");
             }
-            let _ = tx.send(dp.run().map(|mut core| {
-                core.realtime = rt;
-                core.finish(label, listen_addr)
-            }));
+            let _ = tx.send(
+                dp.run()
+                    .map(|done| ProxyReport::new(&cfg, label, listen_addr, rt, done)),
+            );
         })
         .map_err(io_err("datapath thread"))?;
     tokio::pin!(shutdown);
@@ -125,7 +123,7 @@ mod tests {
     use super::*;
     use common::rtt::{DropReason, RttSpec};
     use std::net::SocketAddr;
-    use std::time::Duration;
+    use std::time::{Duration, Instant};
     use tokio::sync::oneshot;
 
     async fn echo_server() -> (SocketAddr, tokio::task::JoinHandle<()>) {

@@ -1,40 +1,27 @@
 //! [`ProxyReport`]: what the proxy did, serialised as the `--report-json` file.
 //! All durations in seconds.
 
-use common::rtt::{DirImpairments, DropCounts};
+use std::net::SocketAddr;
+
+use common::proxy_core::ProxyCoreReport;
 use common::stats::Summary;
 use serde::Serialize;
 
-/// Counters of one direction.
-#[derive(Debug, Clone, Default, Serialize)]
-pub struct DirCounts {
-    /// Datagrams read from the socket.
-    pub received: u64,
-    /// Datagrams sent on after their delay.
-    pub forwarded: u64,
-    /// Datagrams dropped, by reason (`queue_full`, `flow_table_full`, `oversize`,
-    /// `send_error`, `unknown_flow`, `shutdown`, `invalid_delay`, and the impairments'
-    /// `loss`, `burst_loss`, `rate_queue_full`).
-    pub dropped: DropCounts,
-    /// Datagrams sent twice (`--duplicate`; each adds one to `forwarded`).
-    pub duplicated: u64,
-    /// Copies sent with one bit flipped (`--corrupt`).
-    pub corrupted: u64,
-    /// Datagrams held back to keep FIFO order (`--reorder off`).
-    pub fifo_held: u64,
-    /// The impairments configured for this direction.
-    pub impairments: Option<DirImpairments>,
-}
+pub use common::proxy_core::{DelayStats, DirCounts};
 
-/// Summaries of the delays applied.
-#[derive(Debug, Clone, Default, Serialize)]
-pub struct DelayStats {
-    /// Delays given to uplink datagrams.
-    pub up: Summary,
-    /// Delays given to downlink datagrams.
-    pub down: Summary,
-    /// The RTT samples drawn (one per uplink datagram, plus unpaired downlinks).
-    pub rtt: Summary,
+use crate::config::ProxyConfig;
+
+/// What the datapath thread hands back when it stops: the core's report and what only the
+/// I/O layer knows.
+#[derive(Debug, Clone, Default)]
+pub struct Finished {
+    pub core: ProxyCoreReport,
+    /// Wall time the datapath ran (s).
+    pub duration_s: f64,
+    /// Warm-up datagrams sent through the private socket.
+    pub warm_ups: u64,
+    /// Lines written to the `--record` file.
+    pub record_lines: u64,
 }
 
 /// The proxy's report.
@@ -84,6 +71,41 @@ pub struct ProxyReport {
 }
 
 impl ProxyReport {
+    /// The report of a run of `cfg` with the RTT model `rtt_model`, listening on `listen`,
+    /// the datapath thread having run with `SCHED_FIFO` if `realtime`.
+    pub fn new(
+        cfg: &ProxyConfig,
+        rtt_model: String,
+        listen: SocketAddr,
+        realtime: bool,
+        done: Finished,
+    ) -> Self {
+        let c = done.core;
+        Self {
+            rtt_model,
+            seed: cfg.seed,
+            split: cfg.split.to_string(),
+            extra_delay_s: cfg.extra_delay,
+            listen: listen.to_string(),
+            upstream: cfg.upstream.to_string(),
+            duration_s: done.duration_s,
+            up: c.up,
+            down: c.down,
+            flows_created: c.flows_created,
+            flows_evicted: c.flows_evicted,
+            applied_delay_s: c.applied_delay_s,
+            release_error_s: c.release_error_s,
+            release_error_up_s: c.release_error_up_s,
+            release_error_down_s: c.release_error_down_s,
+            spin_us: cfg.spin_margin.as_micros() as u64,
+            linger_us: cfg.linger.as_micros() as u64,
+            realtime,
+            warm_ups: done.warm_ups,
+            pending_discarded: c.pending_discarded,
+            record_lines: done.record_lines,
+        }
+    }
+
     /// One human-readable line for stderr.
     pub fn summary_line(&self) -> String {
         let d = |c: &DirCounts| {

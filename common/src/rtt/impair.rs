@@ -6,7 +6,7 @@
 //! Sans-I/O: [`Impairments::apply`] takes the datagram's arrival time `now`, its direction,
 //! its payload and a closure drawing its delay (called only for a datagram that was not
 //! dropped, so a lost uplink does not consume an RTT sample), and returns the copies to
-//! release, each with its absolute release time, or the drop reason. Pipeline, in order:
+//! release, each with its absolute release time, or the [`DropReason`]. Pipeline, in order:
 //!
 //! 1. random loss with probability `loss` (reason `loss`);
 //! 2. Gilbert-Elliott: the two-state chain steps once per datagram (good -> bad with
@@ -27,7 +27,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
-use super::{Dir, RttError};
+use super::{Dir, DropReason, RttError};
 
 /// Gilbert-Elliott bursty-loss parameters (all probabilities in `[0, 1]`).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -147,7 +147,7 @@ impl DirImpairments {
     }
 }
 
-/// Counters of one direction (drops are returned to the caller, who counts them by name).
+/// Counters of one direction (drops are returned to the caller, who counts them by reason).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
 pub struct ImpairCounts {
     pub duplicated: u64,
@@ -155,11 +155,6 @@ pub struct ImpairCounts {
     /// Datagrams held back by FIFO order (released later than their own arrival + delay).
     pub fifo_held: u64,
 }
-
-/// Drop reason names produced by [`Impairments::apply`].
-pub const DROP_LOSS: &str = "loss";
-pub const DROP_BURST_LOSS: &str = "burst_loss";
-pub const DROP_RATE_QUEUE_FULL: &str = "rate_queue_full";
 
 struct DirState {
     cfg: DirImpairments,
@@ -189,9 +184,9 @@ impl DirState {
         p > 0.0 && (p >= 1.0 || self.rng.gen::<f64>() < p)
     }
 
-    fn lost(&mut self) -> Option<&'static str> {
+    fn lost(&mut self) -> Option<DropReason> {
         if self.chance(self.cfg.loss) {
-            return Some(DROP_LOSS);
+            return Some(DropReason::Loss);
         }
         let g = self.cfg.gilbert?;
         let flip = if self.bad { g.r } else { g.p };
@@ -199,10 +194,10 @@ impl DirState {
             self.bad = !self.bad;
         }
         let p = if self.bad { g.h } else { g.k };
-        self.chance(p).then_some(DROP_BURST_LOSS)
+        self.chance(p).then_some(DropReason::BurstLoss)
     }
 
-    fn depart(&mut self, now: f64, len: usize) -> Result<f64, &'static str> {
+    fn depart(&mut self, now: f64, len: usize) -> Result<f64, DropReason> {
         let Some(rate) = self.cfg.rate else {
             return Ok(now);
         };
@@ -210,7 +205,7 @@ impl DirState {
             self.departures.pop_front();
         }
         if self.departures.len() >= rate.queue {
-            return Err(DROP_RATE_QUEUE_FULL);
+            return Err(DropReason::RateQueueFull);
         }
         let start = self.busy_until.max(now);
         let depart = start + len as f64 / rate.bytes_per_s;
@@ -286,7 +281,7 @@ impl Impairments {
         dir: Dir,
         mut payload: Vec<u8>,
         delay: impl FnOnce() -> f64,
-    ) -> Result<Vec<(f64, Vec<u8>)>, &'static str> {
+    ) -> Result<Vec<(f64, Vec<u8>)>, DropReason> {
         let st = self.dir(dir);
         if let Some(reason) = st.lost() {
             return Err(reason);
@@ -328,8 +323,8 @@ mod tests {
         let (mut lost, mut burst, mut out) = (0, 0, 0);
         for i in 0..n {
             match imp.apply(i as f64, Dir::Up, vec![0; 10], || 0.0) {
-                Err(DROP_LOSS) => lost += 1,
-                Err(DROP_BURST_LOSS) => burst += 1,
+                Err(DropReason::Loss) => lost += 1,
+                Err(DropReason::BurstLoss) => burst += 1,
                 Err(e) => panic!("{e}"),
                 Ok(c) => out += c.len(),
             }
@@ -441,7 +436,7 @@ mod tests {
             match imp.apply(0.0, Dir::Up, vec![0; 100], || 0.0) {
                 Ok(c) => ats.push(c[0].0),
                 Err(e) => {
-                    assert_eq!(e, DROP_RATE_QUEUE_FULL);
+                    assert_eq!(e, DropReason::RateQueueFull);
                     drops += 1;
                 }
             }

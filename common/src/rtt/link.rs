@@ -1,118 +1,18 @@
-//! [`Link`]: the delay scheduler shared by the real proxy and the virtual-time simulator.
-//! A datagram handed in at `now` with `delay` is released at `now + delay`; releases come
-//! out in release-time order, ties in arrival order (FIFO). Capacity is bounded: a datagram
-//! arriving when the link holds `capacity` datagrams is dropped and counted.
+//! [`Link`]: the bounded release-time scheduler of the network, the one event queue of
+//! [`crate::proxy_core::ProxyCore`] (so of netem-proxy's datapath and of the virtual-time
+//! simulator [`crate::sim`] alike). A datagram handed in at `now` with `delay` is released
+//! at `now + delay`; releases come out in release-time order, ties in arrival order (FIFO).
+//! Capacity is bounded: a datagram arriving when the link holds `capacity` datagrams is
+//! dropped ([`DropReason::QueueFull`]), and one whose release time is not finite or before
+//! `now` too ([`DropReason::InvalidDelay`]); both are counted in [`Link::drops`].
 //!
-//! Sans-I/O convention: `handle_datagram(now, ...)` in, `poll_transmit(now)` out until it
-//! returns `None`, then `poll_timeout()` tells when to call `poll_transmit` again.
+//! Call order: `handle_datagram(now, ...)` in; `poll_release(now)` (or `poll_transmit`)
+//! out until it returns `None`; then `poll_timeout()` is the next instant anything is due.
 
 use std::cmp::Ordering;
-use std::collections::{BTreeMap, BinaryHeap};
-use std::fmt;
+use std::collections::BinaryHeap;
 
-use serde::{Deserialize, Serialize};
-
-/// Direction of a datagram through the link.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
-pub enum Dir {
-    /// Plant (client of the proxy) -> controller (upstream).
-    Up,
-    /// Controller (upstream) -> plant (client).
-    Down,
-}
-
-impl Dir {
-    /// `"up"` or `"down"`.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Dir::Up => "up",
-            Dir::Down => "down",
-        }
-    }
-}
-
-impl fmt::Display for Dir {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.as_str())
-    }
-}
-
-/// Why a datagram was dropped. [`Link`] itself produces `QueueFull` and `InvalidDelay`;
-/// the other reasons are for the I/O layer so every report uses the same names.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
-pub enum DropReason {
-    /// The link already held `capacity` datagrams.
-    QueueFull,
-    /// `now + delay` was not a finite time, or the delay was negative.
-    InvalidDelay,
-    /// A new flow was needed but the flow table was full.
-    FlowTableFull,
-    /// The datagram exceeded the configured maximum size.
-    Oversize,
-    /// The operating system refused to send it.
-    SendError,
-    /// A reply arrived for a flow that had already been evicted.
-    UnknownFlow,
-    /// Still queued when the proxy shut down.
-    Shutdown,
-}
-
-impl DropReason {
-    /// Snake-case name used in reports (`queue_full`, ...).
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Self::QueueFull => "queue_full",
-            Self::InvalidDelay => "invalid_delay",
-            Self::FlowTableFull => "flow_table_full",
-            Self::Oversize => "oversize",
-            Self::SendError => "send_error",
-            Self::UnknownFlow => "unknown_flow",
-            Self::Shutdown => "shutdown",
-        }
-    }
-}
-
-impl fmt::Display for DropReason {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.as_str())
-    }
-}
-
-/// Drop counters keyed by reason name (serialises as a JSON object).
-#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(transparent)]
-pub struct DropCounts(pub BTreeMap<String, u64>);
-
-impl DropCounts {
-    /// Count one drop.
-    pub fn add(&mut self, reason: DropReason) {
-        self.add_n(reason.as_str(), 1);
-    }
-
-    /// Add `n` drops under `name`.
-    pub fn add_n(&mut self, name: &str, n: u64) {
-        if n > 0 {
-            *self.0.entry(name.to_string()).or_insert(0) += n;
-        }
-    }
-
-    /// Drops for `reason`.
-    pub fn get(&self, reason: DropReason) -> u64 {
-        self.0.get(reason.as_str()).copied().unwrap_or(0)
-    }
-
-    /// All drops.
-    pub fn total(&self) -> u64 {
-        self.0.values().sum()
-    }
-
-    /// Add every counter of `other`.
-    pub fn merge(&mut self, other: &DropCounts) {
-        for (k, v) in &other.0 {
-            self.add_n(k, *v);
-        }
-    }
-}
+use super::{Dir, DropReason, NetworkDrops};
 
 /// A datagram leaving the link.
 #[derive(Debug, Clone, PartialEq)]
@@ -156,7 +56,7 @@ pub struct Link<P = Vec<u8>> {
     heap: BinaryHeap<Entry<P>>,
     seq: u64,
     capacity: usize,
-    drops: DropCounts,
+    drops: NetworkDrops,
 }
 
 impl<P> Link<P> {
@@ -166,7 +66,7 @@ impl<P> Link<P> {
             heap: BinaryHeap::new(),
             seq: 0,
             capacity,
-            drops: DropCounts::default(),
+            drops: NetworkDrops::default(),
         }
     }
 
@@ -251,7 +151,7 @@ impl<P> Link<P> {
     }
 
     /// Drops counted by this link (`queue_full`, `invalid_delay`).
-    pub fn drops(&self) -> &DropCounts {
+    pub fn drops(&self) -> &NetworkDrops {
         &self.drops
     }
 }
@@ -318,20 +218,6 @@ mod tests {
         assert_eq!(
             zero.handle_datagram(0.0, Dir::Up, 0, 0.0),
             Err(DropReason::QueueFull)
-        );
-    }
-
-    #[test]
-    fn drop_counts_serialise_by_name() {
-        let mut d = DropCounts::default();
-        d.add(DropReason::Oversize);
-        d.add(DropReason::Oversize);
-        let mut e = DropCounts::default();
-        e.add(DropReason::SendError);
-        d.merge(&e);
-        assert_eq!(
-            serde_json::to_string(&d).unwrap(),
-            r#"{"oversize":2,"send_error":1}"#
         );
     }
 }

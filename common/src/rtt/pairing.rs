@@ -1,5 +1,7 @@
-//! [`Impairer`]: which delay each datagram of a flow gets, so that a request and its reply
-//! together see one sampled RTT.
+//! [`RttPairing`]: which delay each datagram of a flow gets, so that a request and its reply
+//! together see one sampled RTT (docs/PROXY.md, "Pairing of up and down"). The delay
+//! source of [`crate::proxy_core::ProxyCore`]; the faults beyond delay are
+//! [`super::Impairments`].
 //!
 //! Per flow (any hashable key, e.g. the plant's address), every uplink datagram draws one
 //! RTT from the [`RttModel`] and is delayed by the uplink share ([`SplitPolicy::split`]);
@@ -31,7 +33,7 @@ pub struct AppliedDelay {
 
 /// Per-flow pairing of uplink and downlink shares of sampled RTTs.
 #[derive(Debug, Clone)]
-pub struct Impairer<K: Eq + Hash + Clone = u64> {
+pub struct RttPairing<K: Eq + Hash + Clone = u64> {
     model: RttModel,
     split: SplitPolicy,
     pending: HashMap<K, VecDeque<(f64, f64)>>,
@@ -42,7 +44,7 @@ pub struct Impairer<K: Eq + Hash + Clone = u64> {
 /// Default bound on queued downlink shares per flow.
 pub const DEFAULT_MAX_PENDING: usize = 1024;
 
-impl<K: Eq + Hash + Clone> Impairer<K> {
+impl<K: Eq + Hash + Clone> RttPairing<K> {
     /// Pair shares of RTTs drawn from `model`, split by `split`.
     pub fn new(model: RttModel, split: SplitPolicy) -> Self {
         Self {
@@ -135,8 +137,8 @@ mod tests {
 
     #[test]
     fn uplink_and_reply_share_one_rtt() {
-        let mut imp: Impairer<u32> =
-            Impairer::new(trace_model("0.2\n0.3\n0.4\n"), SplitPolicy::Fraction(0.25));
+        let mut imp: RttPairing<u32> =
+            RttPairing::new(trace_model("0.2\n0.3\n0.4\n"), SplitPolicy::Fraction(0.25));
         let up = imp.delay_for(&1, Dir::Up);
         assert!((up.delay - 0.05).abs() < 1e-15 && up.rtt == 0.2);
         let down = imp.delay_for(&1, Dir::Down);
@@ -146,8 +148,8 @@ mod tests {
 
     #[test]
     fn flows_are_independent_and_fifo() {
-        let mut imp: Impairer<&str> =
-            Impairer::new(trace_model("0.1\n0.2\n0.3\n0.4\n"), SplitPolicy::Downlink);
+        let mut imp: RttPairing<&str> =
+            RttPairing::new(trace_model("0.1\n0.2\n0.3\n0.4\n"), SplitPolicy::Downlink);
         assert_eq!(imp.delay_for(&"a", Dir::Up).delay, 0.0); // rtt 0.1
         assert_eq!(imp.delay_for(&"b", Dir::Up).delay, 0.0); // rtt 0.2
         assert_eq!(imp.delay_for(&"a", Dir::Up).delay, 0.0); // rtt 0.3
@@ -163,8 +165,8 @@ mod tests {
 
     #[test]
     fn pending_is_bounded_and_forgettable() {
-        let mut imp: Impairer<u8> =
-            Impairer::new(trace_model("0.1\n"), SplitPolicy::Uplink).with_max_pending(3);
+        let mut imp: RttPairing<u8> =
+            RttPairing::new(trace_model("0.1\n"), SplitPolicy::Uplink).with_max_pending(3);
         for _ in 0..5 {
             imp.delay_for(&0, Dir::Up);
         }

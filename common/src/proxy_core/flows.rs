@@ -1,0 +1,191 @@
+//! [`FlowTable`]: the bounded, NAT-like table of flows, client key -> [`FlowId`]. Each
+//! flow stands for one upstream socket of the I/O layer. A flow is idle when no datagram
+//! has arrived for it either way for longer than the idle timeout and none of its
+//! datagrams is waiting in the release queue (so a datagram is never left without its
+//! socket); idle flows are evicted when room is needed for a new one and whenever the
+//! caller asks ([`super::ProxyCore::handle_idle_check`]). Flows are kept in id order, so
+//! evictions come out in a deterministic order.
+
+use std::collections::{BTreeMap, HashMap};
+use std::hash::Hash;
+
+use super::FlowId;
+
+/// One client's flow.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Flow<K> {
+    pub id: FlowId,
+    /// The client (plant) key: its address, or its plant id in the simulator.
+    pub client: K,
+    /// Arrival instant (s) of the last datagram either way.
+    pub last_active: f64,
+    /// Its datagrams waiting in the release queue.
+    pub queued: usize,
+}
+
+/// Bounded table of flows keyed by client.
+#[derive(Debug, Clone)]
+pub struct FlowTable<K> {
+    ids: HashMap<K, FlowId>,
+    flows: BTreeMap<FlowId, Flow<K>>,
+    max: usize,
+    idle: f64,
+    next_id: FlowId,
+    /// Flows created so far.
+    pub created: u64,
+    /// Flows evicted for idleness so far.
+    pub evicted: u64,
+}
+
+impl<K: Eq + Hash + Clone> FlowTable<K> {
+    /// A table of at most `max` flows, idle after `idle` seconds without traffic.
+    pub fn new(max: usize, idle: f64) -> Self {
+        Self {
+            ids: HashMap::new(),
+            flows: BTreeMap::new(),
+            max,
+            idle,
+            next_id: 0,
+            created: 0,
+            evicted: 0,
+        }
+    }
+
+    /// The flow of `client`, if any.
+    pub fn by_client_mut(&mut self, client: &K) -> Option<&mut Flow<K>> {
+        let id = *self.ids.get(client)?;
+        self.flows.get_mut(&id)
+    }
+
+    /// The flow `id`, if still present.
+    pub fn get(&self, id: FlowId) -> Option<&Flow<K>> {
+        self.flows.get(&id)
+    }
+
+    /// The flow `id`, if still present.
+    pub fn get_mut(&mut self, id: FlowId) -> Option<&mut Flow<K>> {
+        self.flows.get_mut(&id)
+    }
+
+    /// True when `f` may be evicted at `now`.
+    pub fn is_idle(&self, f: &Flow<K>, now: f64) -> bool {
+        f.queued == 0 && now - f.last_active > self.idle
+    }
+
+    /// Room for one more flow? Evicts idle flows first if the table is full; returns the
+    /// flows evicted and whether there is now room.
+    pub fn make_room(&mut self, now: f64) -> (Vec<Flow<K>>, bool) {
+        if self.flows.len() < self.max {
+            return (Vec::new(), true);
+        }
+        let ev = self.evict_idle(now);
+        (ev, self.flows.len() < self.max)
+    }
+
+    /// A new flow for `client`, active at `now`; returns its id. The caller must have
+    /// checked [`FlowTable::make_room`] and that `client` has no flow.
+    pub fn insert(&mut self, client: K, now: f64) -> FlowId {
+        let id = self.next_id;
+        self.next_id += 1;
+        self.created += 1;
+        self.ids.insert(client.clone(), id);
+        self.flows.insert(
+            id,
+            Flow {
+                id,
+                client,
+                last_active: now,
+                queued: 0,
+            },
+        );
+        id
+    }
+
+    /// Remove a flow that never came into service (its upstream socket could not be
+    /// opened): it counts neither as created nor as evicted.
+    pub fn cancel(&mut self, id: FlowId) -> Option<Flow<K>> {
+        let f = self.flows.remove(&id)?;
+        self.ids.remove(&f.client);
+        self.created -= 1;
+        Some(f)
+    }
+
+    /// Evict every idle flow, in id order; returns them.
+    pub fn evict_idle(&mut self, now: f64) -> Vec<Flow<K>> {
+        let stale: Vec<FlowId> = self
+            .flows
+            .values()
+            .filter(|f| self.is_idle(f, now))
+            .map(|f| f.id)
+            .collect();
+        let mut out = Vec::with_capacity(stale.len());
+        for id in stale {
+            if let Some(f) = self.flows.remove(&id) {
+                self.ids.remove(&f.client);
+                self.evicted += 1;
+                out.push(f);
+            }
+        }
+        out
+    }
+
+    /// Flows currently in the table.
+    pub fn len(&self) -> usize {
+        self.flows.len()
+    }
+
+    /// True when there are no flows.
+    pub fn is_empty(&self) -> bool {
+        self.flows.is_empty()
+    }
+
+    /// Remove every flow (at shutdown; not counted as evictions).
+    pub fn clear(&mut self) {
+        self.ids.clear();
+        self.flows.clear();
+    }
+
+    /// The flows currently in the table, in id order.
+    pub fn iter(&self) -> impl Iterator<Item = &Flow<K>> {
+        self.flows.values()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bounded_with_idle_eviction_by_now() {
+        let mut t: FlowTable<u16> = FlowTable::new(2, 60.0);
+        for c in [1000, 1001] {
+            assert!(t.make_room(0.0).1);
+            t.insert(c, 0.0);
+        }
+        let (ev, room) = t.make_room(30.0);
+        assert!(ev.is_empty() && !room);
+        // Flow 1 stays active; flow 0 goes idle.
+        t.by_client_mut(&1001).unwrap().last_active = 50.0;
+        let (ev, room) = t.make_room(61.0);
+        let ids: Vec<FlowId> = ev.iter().map(|f| f.id).collect();
+        assert_eq!((ids, room), (vec![0], true));
+        assert!(t.get(0).is_none() && t.by_client_mut(&1000).is_none());
+        assert_eq!(t.get(1).unwrap().client, 1001);
+        assert_eq!((t.created, t.evicted, t.len()), (2, 1, 1));
+    }
+
+    #[test]
+    fn queued_datagrams_keep_a_flow_and_cancel_uncounts_it() {
+        let mut t: FlowTable<&str> = FlowTable::new(4, 1.0);
+        let a = t.insert("a", 0.0);
+        let b = t.insert("b", 0.0);
+        t.get_mut(a).unwrap().queued = 1;
+        let ev = t.evict_idle(10.0);
+        assert_eq!(ev.iter().map(|f| f.id).collect::<Vec<_>>(), vec![b]);
+        assert_eq!(t.get(a).unwrap().client, "a");
+        assert_eq!(t.cancel(a).map(|f| f.id), Some(a));
+        assert_eq!((t.created, t.evicted, t.len()), (1, 1, 0));
+        // Ids are never reused.
+        assert_eq!(t.insert("a", 11.0), 2);
+    }
+}
