@@ -1,15 +1,16 @@
 //! `ispace sim`: the same run as `ispace run`, in virtual time. The plant and controller
 //! cores are the ones the binaries run (`common::plant_core`, `common::controller_core`);
-//! the network is the proxy's own delay law (`common::rtt::Impairer`) and impairments
-//! (`common::rtt::Impairments`, from the same `--loss`, `--gilbert`, ... flags netem-proxy
-//! takes) applied by `common::sim::run_loop_impaired`. Deterministic for a seed.
+//! the network is the proxy's own core (`common::proxy_core::ProxyCore`: its delay law with
+//! `common::rtt::RttPairing`, its impairments, from the scenario's network settings as
+//! netem-proxy takes them) driven by `common::sim::run_loop_net`. Deterministic for a seed.
 
 use crate::report::RunReport;
 use crate::run::RunOptions;
 use anyhow::Context;
 use common::controller_core::{ControllerCore, ControllerCounters};
 use common::plant_core::{PlantCore, PlantSummary, TrajectoryRow};
-use common::rtt::{Dir, DropCounts, ImpairCounts, Impairer};
+use common::proxy_core::{ProxyCore, ProxyCoreConfig};
+use common::rtt::{Dir, ImpairCounts, NetworkDrops, RttPairing};
 use common::scenario::Resolved;
 use serde_json::json;
 use shell::exit::config_err;
@@ -20,7 +21,7 @@ pub struct SimOutcome {
     pub summary: PlantSummary,
     pub controller: ControllerCounters,
     /// What the simulated network dropped, by reason: `[up, down]`.
-    pub net_drops: [DropCounts; 2],
+    pub net_drops: [NetworkDrops; 2],
     /// Duplicated, corrupted and FIFO-held datagrams: `[up, down]`.
     pub net_counts: [ImpairCounts; 2],
     /// Wall time of the loop alone (s).
@@ -36,22 +37,20 @@ pub fn simulate(
     let s = &scenario.scenario;
     let net = scenario.network_config();
     let model = net.rtt_model().map_err(|e| config_err("scenario", e))?;
-    let mut impair = net.impairments();
     let mut plant = PlantCore::new(
         scenario.plant_config(),
         scenario.robot.clone(),
         (*scenario.path).clone(),
     );
     let mut controller: ControllerCore<u32> = ControllerCore::new(scenario.controller_config());
-    let mut impairer: Impairer<u32> = Impairer::new(model, net.split);
+    let core = ProxyCoreConfig {
+        queue: net.queue,
+        ..ProxyCoreConfig::default()
+    };
+    let pairing = RttPairing::new(model, net.split);
+    let mut net = ProxyCore::new(core, net.impairments(), pairing);
     let wall = std::time::Instant::now();
-    let net_drops = common::sim::run_loop_impaired(
-        &mut plant,
-        &mut controller,
-        &mut impair,
-        |dir| Some(impairer.delay_for(&0, dir).delay),
-        on_row,
-    );
+    let net_drops = common::sim::run_loop_net(&mut plant, &mut controller, &mut net, on_row);
     let wall_s = wall.elapsed().as_secs_f64();
     let mut summary = plant.summary();
     summary.middleware = s.controller.middleware.to_string();
@@ -60,7 +59,7 @@ pub fn simulate(
         summary,
         controller: controller.counters().clone(),
         net_drops,
-        net_counts: [impair.counts(Dir::Up), impair.counts(Dir::Down)],
+        net_counts: [net.impair_counts(Dir::Up), net.impair_counts(Dir::Down)],
         wall_s,
     })
 }
