@@ -238,8 +238,9 @@ impl Default for GsmConfig {
 }
 
 /// Built gain schedules, shared by every [`Gsm`] of the process with the same
-/// `(table, epsilon, k_max)`: building the 2-D table costs ~0.25 s, which would otherwise
-/// dominate every virtual-time run (memoisation of a pure function, no I/O). At most
+/// `(table, epsilon, k_max)`: building a table costs ~0.5 ms (the 2-D one) to ~3 ms (the
+/// `tau=T` one), a tenth or more of a short virtual-time run, and a sweep builds one `Gsm`
+/// per run (memoisation of a pure function, no I/O). At most
 /// [`SCHEDULE_CACHE`] entries are kept (oldest dropped).
 fn cached_schedule(law: &GainTable, epsilon: f64, k_max: f64) -> Arc<GainSchedule> {
     use std::sync::{Mutex, OnceLock};

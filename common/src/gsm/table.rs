@@ -1,6 +1,7 @@
-//! Precomputed gain tables for the GS (spec section 4): the 2-D `K_new(kappa, tau)` table
-//! and the two 1-D variants, with (bi)linear interpolation; plus [`GainSchedule`], the one
-//! object the middleware queries whatever the chosen [`GainTable`].
+//! Precomputed gain tables for the GS (dissertation Chapter V and Appendix C;
+//! `docs/GSM.md`): the 2-D `K_new(kappa, tau)` table and the two 1-D variants, with
+//! (bi)linear interpolation; plus [`GainSchedule`], the one object the middleware queries
+//! whatever the chosen [`GainTable`].
 //!
 //! What is stored: at each knot, the uncapped gain [`k_free`] (bisection on
 //! `J_A_hat <= epsilon` without the top-speed bound); a lookup interpolates it and then
@@ -20,6 +21,10 @@
 //!
 //! The 2-D table uses a 2 % ratio in `tau` and 0.02 steps in `asinh(kappa)`; the 1-D
 //! tables use four times finer spacing (they are small).
+//!
+//! Cost: `k_free(kappa, tau) = S(kappa) / tau` ([`arc`]), so the 2-D table needs one
+//! bisection per `kappa` knot (266), not one per knot (98 686): ~0.5 ms instead of
+//! ~140 ms, which had dominated the start-up of every `ispace sim` process.
 
 use super::gs::{k_free, k_new_bisection};
 use super::GainTable;
@@ -113,6 +118,16 @@ fn knot(kappa: f64, tau: f64, epsilon: f64) -> f64 {
     k_free(kappa, tau, epsilon).min(STORE_CAP)
 }
 
+/// `S(kappa)` (m): the arc length at which `J_A_hat = epsilon`, i.e. `k_free` at
+/// `tau = 1 s`. `k_free(kappa, tau) = S(kappa) / tau` because `J_A_hat` depends on `K`
+/// and `tau` only through `s = K tau`: one bisection per `kappa` instead of one per knot.
+/// The bisection runs in `s` exactly as `k_free`'s runs in `K = s / tau`, so `S / tau`
+/// agrees with `k_free(kappa, tau)` to rounding, but on the `kappa = 0` row, where
+/// `S / tau = epsilon / tau` is exact and `k_free` within its bisection tolerance.
+fn arc(kappa: f64, epsilon: f64) -> f64 {
+    k_free(kappa, 1.0, epsilon)
+}
+
 /// A 1-D table `y(x)` with linear interpolation, clamped at both ends.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Table1d {
@@ -132,13 +147,15 @@ impl Table1d {
     }
 }
 
-/// A 2-D table of the uncapped gain over `(kappa, tau)`, row-major in `kappa`, bilinear.
+/// A 2-D table of the uncapped gain over `(kappa, tau)`, bilinear. The knot values are
+/// separable, `k_free(kappa[i], tau[j]) = s[i] / tau[j]`, so only one arc length per
+/// `kappa` row is stored and each knot value is formed on lookup.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Table2d {
     pub kappa: Vec<f64>,
     pub tau: Vec<f64>,
-    /// `k[i * tau.len() + j] = k_free(kappa[i], tau[j])`.
-    pub k: Vec<f64>,
+    /// `s[i] = S(kappa[i])` (m), the arc length at which `J_A_hat = epsilon`.
+    pub s: Vec<f64>,
 }
 
 impl Table2d {
@@ -146,19 +163,28 @@ impl Table2d {
     pub fn build(epsilon: f64, k_max: f64) -> Self {
         let kappa = kappa_grid(ASINH_STEP_2D);
         let tau = tau_grid(tau_lo_for(KAPPA_MAX, epsilon, k_max), TAU_RATIO_2D);
-        let mut k = Vec::with_capacity(kappa.len() * tau.len());
-        for &kap in &kappa {
-            k.extend(tau.iter().map(|&t| knot(kap, t, epsilon)));
+        let s = kappa.iter().map(|&kap| arc(kap, epsilon)).collect();
+        Self { kappa, tau, s }
+    }
+
+    /// The stored value at knot `(i, j)`: `k_free(kappa[i], tau[j])`, kept finite.
+    fn knot(&self, i: usize, j: usize) -> f64 {
+        match (self.s.get(i), self.tau.get(j)) {
+            (Some(s), Some(t)) => (s / t).min(STORE_CAP),
+            _ => 0.0,
         }
-        Self { kappa, tau, k }
+    }
+
+    /// Number of knots of the grid.
+    pub fn knots(&self) -> usize {
+        self.kappa.len() * self.tau.len()
     }
 
     /// Bilinear interpolation at `(kappa, tau)`, both clamped to the grid.
     pub fn eval(&self, kappa: f64, tau: f64) -> f64 {
         let (i, u) = locate(&self.kappa, kappa);
         let (j, v) = locate(&self.tau, tau);
-        let nt = self.tau.len();
-        let at = |a: usize, b: usize| self.k.get(a * nt + b).copied().unwrap_or(0.0);
+        let at = |a: usize, b: usize| self.knot(a, b);
         let lo = at(i, j) + v * (at(i, j + 1) - at(i, j));
         let hi = at(i + 1, j) + v * (at(i + 1, j + 1) - at(i + 1, j));
         lo + u * (hi - lo)
@@ -195,7 +221,8 @@ impl GainSchedule {
             GainTable::KappaFixed(kap) => {
                 let kap = kap.abs();
                 let xs = tau_grid(tau_lo_for(kap, epsilon, k_max), TAU_RATIO_1D);
-                let ys = xs.iter().map(|&t| knot(kap, t, epsilon)).collect();
+                let s = arc(kap, epsilon);
+                let ys = xs.iter().map(|&t| (s / t).min(STORE_CAP)).collect();
                 Law::KappaFixed(kap, Table1d { xs, ys })
             }
             GainTable::TauFixed(tau) => {
@@ -260,11 +287,11 @@ impl GainSchedule {
         self.k_max
     }
 
-    /// Number of stored knot values (0 for bisection).
+    /// Number of table knots (0 for bisection).
     pub fn knots(&self) -> usize {
         match &self.law {
             Law::Bisection => 0,
-            Law::TwoD(t) => t.k.len(),
+            Law::TwoD(t) => t.knots(),
             Law::KappaFixed(_, t) | Law::TauFixed(t) => t.ys.len(),
         }
     }
@@ -273,6 +300,7 @@ impl GainSchedule {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::gsm::gs::BISECTION_REL_TOL;
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
@@ -362,6 +390,32 @@ mod tests {
                 let e = (s.k_new(kap, tau) - k_new_bisection(kap, tau, EPS, 1.0)).abs();
                 assert!(e < 1e-8, "kappa {kap} tau {tau}: {e}");
             }
+        }
+    }
+
+    #[test]
+    fn separable_knots_match_per_knot_bisection() {
+        // `S(kappa) / tau` against the per-knot `k_free` bisection it replaces: equal to
+        // rounding, except on the `kappa = 0` row, where the per-knot bisection's first
+        // midpoint is the exact boundary `epsilon / tau` and rounding of `K tau` decides
+        // it (an error of up to one bisection tolerance, 1e-9, there; `S / tau` is exact).
+        for (eps, k_max) in [(EPS, 1.0), (0.05, 2.0)] {
+            let t = Table2d::build(eps, k_max);
+            for i in (0..t.kappa.len()).step_by(3) {
+                for j in (0..t.tau.len()).step_by(2) {
+                    let (kap, tau) = (t.kappa[i], t.tau[j]);
+                    let per_knot = knot(kap, tau, eps);
+                    let rel = ((t.knot(i, j) - per_knot) / per_knot).abs();
+                    let tol = if kap == 0.0 {
+                        2.0 * BISECTION_REL_TOL
+                    } else {
+                        1e-14
+                    };
+                    assert!(rel <= tol, "kappa {kap} tau {tau}: rel {rel:e}");
+                }
+            }
+            let straight = t.knot(0, t.tau.len() / 2);
+            assert_eq!(straight, eps / t.tau[t.tau.len() / 2]);
         }
     }
 
