@@ -43,11 +43,9 @@ fn main() -> ExitCode {
         Ok(c) => c,
         Err(code) => return code,
     };
-    if let Err(e) = siblings::ensure_built() {
-        return shell::exit::report("ispace", Err(e));
-    }
     let result = match cli.cmd {
-        Cmd::Run(args) => run::main(args),
+        // Only `run` starts the sibling binaries; `sim` and `lab` run in-process.
+        Cmd::Run(args) => siblings::ensure_built().and_then(|()| run::main(args)),
         Cmd::Sim(args) => sim::main(args),
         Cmd::Lab(cmd) => lab::main(cmd),
     };

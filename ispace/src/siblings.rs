@@ -1,9 +1,10 @@
 //! Keeping the sibling binaries built when `ispace` itself is started by `cargo run`.
 //!
 //! `cargo run --bin ispace` builds only `ispace`; the `plant`, `controller` and
-//! `netem-proxy` binaries it starts live beside it in the same target folder. When cargo
-//! started us (it sets `CARGO`), we ask it to build them in our own profile first, so the
-//! README's one command works on a fresh clone and never runs a stale sibling.
+//! `netem-proxy` binaries `ispace run` starts live beside it in the same target folder.
+//! When cargo started us (it sets `CARGO`), `ispace run` asks it to build them in our own
+//! profile first, so the README's one command works on a fresh clone and never runs a
+//! stale sibling. `ispace sim` and `ispace lab` start no process and skip this.
 
 use anyhow::{bail, Context};
 
