@@ -3,7 +3,9 @@
 //! simulated seconds per wall second. Then the plant ODE alone, driven by the command
 //! sequence that run produced (piecewise constant between ticks, exported as CSV), by the
 //! Rust integrator and by SciPy `solve_ivp` (`bench/python/ugv_ivp.py`, same equations from
-//! `docs/UGV.md`): the speed ratio and the largest position difference.
+//! `docs/UGV.md`): the speed ratio and the largest position difference. And the same run
+//! as one `ispace sim` process (`--fp-source reference`, the FP of the `gsm` preset used
+//! here), start-up, gain table and output files included, timed from outside.
 
 use crate::util::{self, Row};
 use anyhow::{bail, Context};
@@ -55,6 +57,34 @@ fn set_a(seed: u64) -> anyhow::Result<(f64, f64, Commands)> {
     Ok((s.j2, wall, cmds))
 }
 
+/// The Set-A run as one `ispace sim` process, timed from spawn to exit, output files in
+/// `dir`: (simulated s, wall s).
+fn process(dir: &std::path::Path) -> anyhow::Result<(f64, f64)> {
+    let out = dir.join("ispace-sim");
+    let mut cmd = std::process::Command::new(util::bin("ispace"));
+    cmd.args([
+        "sim",
+        "--quiet",
+        "--fp-source",
+        "reference",
+        "--seed",
+        "1",
+        "--out",
+    ])
+    .arg(&out)
+    .env("RUST_LOG", "warn")
+    .stdout(std::process::Stdio::null());
+    let t0 = Instant::now();
+    let status = cmd.status().context("running ispace sim")?;
+    let wall = t0.elapsed().as_secs_f64();
+    if !status.success() {
+        bail!("ispace sim failed ({status})");
+    }
+    let summary = util::read_json(&out.join("summary.json"))?;
+    let j2 = summary["j2"].as_f64().context("j2 in summary.json")?;
+    Ok((j2, wall))
+}
+
 /// Replay a tick-wise command sequence on the Rust model: poses at every tick.
 fn replay(cmds: &[(f64, Cmd)]) -> anyhow::Result<Vec<[f64; 4]>> {
     let path = Path::builtin("ispace")?;
@@ -96,6 +126,35 @@ pub fn run(repeats: usize, with_python: bool) -> anyhow::Result<Vec<Row>> {
     )
     .ratio(speed)
     .pass(speed >= 2000.0 && wall <= 0.010)];
+    // The same run as a process: what a user of `ispace sim` waits for.
+    util::ensure_packages(&["ispace"])?;
+    let dir = util::scratch("sim")?;
+    let mut proc_walls = Vec::new();
+    let mut proc_sim_s = 0.0;
+    for _ in 0..repeats.max(1) {
+        let (s, w) = process(&dir)?;
+        proc_walls.push(w);
+        proc_sim_s = s;
+    }
+    if proc_sim_s != sim_s {
+        bail!("ispace sim ran another run (J2 {proc_sim_s} s, in-process {sim_s} s)");
+    }
+    let proc_wall = util::quantile(&proc_walls, 0.5);
+    let proc_speed = proc_sim_s / proc_wall;
+    rows.push(
+        Row::new(
+            "4. one `ispace sim` process, start-up and outputs included (same run)",
+            ">= 1000x",
+            format!(
+                "{proc_speed:.0}x ({:.2} ms, median of {})",
+                proc_wall * 1e3,
+                proc_walls.len()
+            ),
+            format!("in-process loop {:.2} ms", wall * 1e3),
+        )
+        .ratio(proc_speed)
+        .pass(proc_speed >= 1000.0),
+    );
     // The ODE alone, Rust vs SciPy, on the same command sequence.
     let t0 = Instant::now();
     let mut rust = Vec::new();
@@ -113,7 +172,6 @@ pub fn run(repeats: usize, with_python: bool) -> anyhow::Result<Vec<Row>> {
         ));
         return Ok(rows);
     }
-    let dir = util::scratch("sim")?;
     let csv = dir.join("commands.csv");
     let mut f = std::io::BufWriter::new(std::fs::File::create(&csv)?);
     writeln!(f, "t,v_ref,omega_ref")?;

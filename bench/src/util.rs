@@ -80,6 +80,11 @@ pub fn controller_bin() -> PathBuf {
 
 /// Build plant, controller and netem-proxy in our profile when cargo started us.
 pub fn ensure_built() -> anyhow::Result<()> {
+    ensure_packages(&["plant", "controller", "netem-proxy"])
+}
+
+/// Build the binaries of `packages` in our profile when cargo started us.
+pub fn ensure_packages(packages: &[&str]) -> anyhow::Result<()> {
     let Ok(cargo) = std::env::var("CARGO") else {
         return Ok(());
     };
@@ -101,11 +106,11 @@ pub fn ensure_built() -> anyhow::Result<()> {
             cmd.args(["--profile", p]);
         }
     }
-    for p in ["plant", "controller", "netem-proxy"] {
+    for p in packages {
         cmd.args(["-p", p]);
     }
     if !cmd.status().context("cargo build")?.success() {
-        bail!("building plant, controller, netem-proxy failed");
+        bail!("building {} failed", packages.join(", "));
     }
     Ok(())
 }
