@@ -4,7 +4,7 @@
 //! (this regenerates `data/ispace_rtt_hist.csv`).
 //!
 //! Process contract: after binding, exactly one line `listening on ADDR` goes to stdout
-//! (flushed); logs (`RUST_LOG`, default `warn`) and a one-line summary go to stderr.
+//! (flushed); logs (`RUST_LOG`, default `info`) and a one-line summary go to stderr.
 //! A bad flag, spec, file or address prints ONE line on stderr and exits with code 2.
 //! Ctrl-C or SIGTERM stop the proxy cleanly (report written, exit 0).
 
@@ -301,7 +301,7 @@ pub fn main_entry() -> ExitCode {
 
 fn init_tracing() {
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()
-        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn"));
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
     let _ = tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_writer(std::io::stderr)
