@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Runs the dissertation's Set A (and A + 0.35 s) over real UDP with `ispace run` and prints a
-# markdown table beside the published values (spec section 7). Real time: about 5 minutes.
+# markdown table beside the published values (dissertation Chapter V;
+# docs/RESULTS.md). Real time: about 5 minutes.
 # Usage: scripts/set-a.sh [run|sim] [SEED]   (outputs in out/set-a-<mode>-<seed>/)
 # `run` is real processes over real UDP in real time; `sim` the same cores in virtual time.
 set -euo pipefail
