@@ -1,4 +1,4 @@
-//! Authentication over real UDP (issue 4): with `--key-file` on plant and controller, a
+//! Authentication over real UDP: with `--key-file` on plant and controller, a
 //! man-in-the-middle between them (this test) forwards the genuine traffic but also
 //! injects well-formed unauthenticated commands (matching the plant's latest sample, so
 //! an unkeyed plant would apply them), modified authenticated commands and replays of

@@ -1,4 +1,4 @@
-//! Bounded resources with real processes (issue 4): the controller's session table is
+//! Bounded resources with real processes: the controller's session table is
 //! capped and idle sessions are evicted; the proxy's release queue and rate-limit queue are
 //! bounded, every excess datagram counted. The 10-minute memory soak is `#[ignore]`d (run
 //! it with `cargo test --release --test reliability_bounds -- --ignored --nocapture`;

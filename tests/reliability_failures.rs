@@ -1,4 +1,4 @@
-//! Clean failure (issue 4): bad CLI values, unreadable or malformed path, robot, histogram,
+//! Clean failure: bad CLI values, unreadable or malformed path, robot, histogram,
 //! trace and key files, and a port in use each give ONE clear stderr line and exit code 2,
 //! on every binary; SIGINT makes each running process flush and write its summary, and
 //! the plant ends stopped.

@@ -1,4 +1,4 @@
-//! Hostile input over real UDP (issue 4): while a loop runs (controller, netem-proxy and
+//! Hostile input over real UDP: while a loop runs (controller, netem-proxy and
 //! plant as OS processes), three attacker threads each send 100,000 random and truncated
 //! datagrams, one at each process's port. The run completes, no process crashes, and each
 //! counts what it dropped.

@@ -1,4 +1,4 @@
-//! Loss and duplication over real UDP with the three real binaries (issue 4): the loop
+//! Loss and duplication over real UDP with the three real binaries: the loop
 //! completes the path under 5 % random loss and under bursty (Gilbert-Elliott) loss, the
 //! plant's RTTs never include a resend's wait, and duplicated commands are never applied
 //! twice.

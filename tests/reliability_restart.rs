@@ -1,4 +1,4 @@
-//! Watchdog and restarts with real processes (issue 4): kill the controller mid-run and the
+//! Watchdog and restarts with real processes: kill the controller mid-run and the
 //! plant stops the robot within its watchdog (the stopping distance is measured from the
 //! trajectory CSV), then resumes when a controller is back on the same address; restart
 //! the plant and the controller sees a new epoch and resets that session; restart the

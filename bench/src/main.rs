@@ -1,5 +1,5 @@
-//! `bench`: the timing, speed and scale benchmarks of issue 5, each beside a baseline
-//! measured in the same run, printed as one table. All on loopback, with the real binaries
+//! `bench`: the timing, speed and scale benchmarks (`docs/PERFORMANCE.md`), each beside a
+//! baseline measured in the same run, printed as one table. All on loopback, with the real binaries
 //! (`netem-proxy`, `controller`, `plant`) as OS processes where a figure is about them.
 //!
 //! `cargo run --release -p bench -- all` runs everything (a few minutes); each target has
@@ -26,7 +26,7 @@ use util::Row;
 const FIDELITY_PERIOD: f64 = 0.01;
 
 #[derive(Parser)]
-#[command(about = "iSpace runtime benchmarks (issue 5)")]
+#[command(about = "iSpace runtime benchmarks: timing, speed and scale (docs/PERFORMANCE.md)")]
 struct Cli {
     #[command(subcommand)]
     cmd: Cmd,
