@@ -6,10 +6,10 @@
 //! (replies to send, with their destination); call `handle_timeout(now)` whenever
 //! `now >= poll_timeout()` to evict idle sessions.
 //!
-//! Per sensor packet (spec sections 1 and 4): the NTE takes the RTT the plant measured
-//! (each measurement once), the FP predicts the pose at the instant the command will land,
-//! the tracker runs on that prediction, the GS rescales its speed for `tau_hat`, and the
-//! reply echoes the sample's sequence number and time with the controller's receive and
+//! Per sensor packet (`docs/PROTOCOL.md`, `docs/GSM.md`): the NTE takes the RTT the plant
+//! measured (each measurement once), the FP predicts the pose at the instant the command
+//! will land, the tracker runs on that prediction, the GS rescales its speed for
+//! `tau_hat`, and the reply echoes the sample's sequence number and time with the controller's receive and
 //! send times. A plant is identified by its source address and plant id; a new epoch from
 //! the same plant resets its session. Duplicated or older samples are dropped as stale.
 

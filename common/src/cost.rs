@@ -1,12 +1,12 @@
-//! Costs of spec section 6: `J1` (integral of the distance to the path), `J2` (travel
-//! time) and their weighted sum `J`.
+//! Costs of the dissertation's Chapter V (`docs/RESULTS.md`): `J1` (integral of the
+//! distance to the path), `J2` (travel time) and their weighted sum `J`.
 //!
 //! `J1 = integral D(x(t), y(t)) dt` (m s) with `D` the exact shortest distance to the path
 //! ([`Path::nearest`]), integrated with the trapezoidal rule over the positions given (exact
 //! for `D` piecewise linear in time, e.g. a robot moving parallel to a straight path).
 //! `J2 = tf - t0` (s). `J = w1 J1 + w2 J2` (dimensionless).
 //!
-//! CONTRACT (skeleton): used by `plant_core`; keep the signatures, add freely.
+//! `plant_core` accumulates them over a run ([`CostAccumulator`]).
 
 use crate::path::Path;
 use serde::{Deserialize, Serialize};

@@ -16,7 +16,7 @@
 //!
 //! Sampling: ticks at `k T`. At a tick the plant logs its true state and, if the command
 //! answering its last sample has arrived (or none was ever sent), takes a new sample and
-//! sends it (stop-and-wait, spec section 1). If no answer arrives within the resend timeout
+//! sends it (stop-and-wait, docs/PROTOCOL.md). If no answer arrives within the resend timeout
 //! (RTO, derived from the measured RTTs like TCP's), a fresh sample is sent instead. A
 //! command is applied only if it answers a sample newer than the one the held command
 //! answered, so stale and duplicated commands are never applied. The watchdog stops the

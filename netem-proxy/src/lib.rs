@@ -1,6 +1,6 @@
 //! `netem-proxy`: a UDP proxy between the plant (its clients, "downstream") and the
 //! controller ("upstream") that delays every datagram by a share of an RTT drawn from a
-//! seeded [`common::rtt::RttModel`] (spec sections 1 and 5).
+//! seeded [`common::rtt::RttModel`] (`docs/PROXY.md`).
 //!
 //! * [`config`]: [`ProxyConfig`] and [`ProxyError`] (exit code 2 for bad configuration).
 //! * [`proxy`]: [`run`] / [`prepare`] + [`run_prepared`], the async edge (waits for

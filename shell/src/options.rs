@@ -37,10 +37,10 @@ pub struct ControllerArgs {
     /// NTE window (number of RTTs).
     #[arg(long)]
     pub nte_window: Option<usize>,
-    /// FP velocity source: measured (the wheel speeds the plant reports; the spec's "where
-    /// the robot's actual speed and turn rate are known, they should replace the
-    /// references"), reference (the command being applied, the dissertation's literal FP) or
-    /// model (the full robot model run forward; what `--middleware gsm+` always uses).
+    /// FP velocity source: measured (the wheel speeds the plant reports: the robot's actual
+    /// speed and turn rate, which lag the references; docs/GSM.md), reference (the
+    /// command being applied, the dissertation's literal FP) or model (the full robot
+    /// model run forward; what `--middleware gsm+` always uses).
     #[arg(long, default_value = "measured")]
     pub fp_source: String,
     /// Look-ahead GS: also schedule on the tightest path curvature the robot can reach

@@ -1,8 +1,8 @@
-//! Chapter II's Accumulated-Effect (AE) method (spec section 8): tune a geometric
-//! tracker's look-ahead `d0` on a circle of radius `R_path` with a discrete state
-//! transition, before the tracker goes on a network.
+//! Chapter II's Accumulated-Effect (AE) method (`docs/EXPERIMENTS.md`): tune a
+//! geometric tracker's look-ahead `d0` on a circle of radius `R_path` with a discrete
+//! state transition, before the tracker goes on a network.
 //!
-//! Geometry (an exact world-frame version of the spec's relative-coordinate map): the
+//! Geometry (an exact world-frame version of Chapter II's relative-coordinate map): the
 //! circle is centred at the origin, the robot runs counter-clockwise. One step: the
 //! reference point is the intersection of the path circle with the circle of radius `d0`
 //! about the robot that lies ahead (counter-clockwise); no intersection (the robot is

@@ -1,5 +1,5 @@
-//! The robot's speed lag in the Accumulated-Effect map (spec section 8: "the true distance
-//! per period includes the coast-down area").
+//! The robot's speed lag in the Accumulated-Effect map: the true distance per period
+//! includes the coast-down area (`docs/EXPERIMENTS.md`, "The speed lag").
 //!
 //! Both wheels follow their speed references with the same first-order lag of time
 //! constant `tau` (Chapter II's 0.2756 s; the UGV model is calibrated to it), so the body

@@ -1,4 +1,4 @@
-//! Pure analyses around the loop (spec section 8), no I/O:
+//! Pure analyses around the loop (`docs/EXPERIMENTS.md`), no I/O:
 //! * [`sensitivity`]: Chapter III's one-period swept-error cost and its sensitivities.
 //! * [`ae`]: Chapter II's Accumulated-Effect look-ahead tuning for geometric trackers.
 //! * [`ae_lag`]: the robot's first-order speed lag inside the AE map.

@@ -1,5 +1,5 @@
-//! Chapter III (spec section 8): one RTT period while the robot, going straight, meets an
-//! arc of curvature `kappa` at speed `v` with delay `tau`. The swept error area is
+//! Chapter III (`docs/EXPERIMENTS.md`): one RTT period while the robot, going straight,
+//! meets an arc of curvature `kappa` at speed `v` with delay `tau`. The swept error area is
 //! `J = (1/2) v tau / kappa - (1/2) arctan(v tau kappa) / kappa^2` (m^2), with analytic
 //! sensitivities `S_gamma = dJ/dgamma` and tolerable changes `d_gamma = dJ / S_gamma`.
 //! All functions need `v, tau, kappa > 0` (they return NaN otherwise).

@@ -1,7 +1,7 @@
-//! Feedback Preprocessor (FP, spec section 4 / Chapter IV): unicycle prediction of the
-//! robot's pose `tau` seconds ahead at constant `(v, omega)`.
+//! Feedback Preprocessor (FP, dissertation Chapter IV; `docs/GSM.md`): unicycle
+//! prediction of the robot's pose `tau` seconds ahead at constant `(v, omega)`.
 //!
-//! The spec's closed form
+//! The dissertation's closed form
 //! `x_hat = x + (v/omega)(sin(phi + omega tau) - sin(phi))`,
 //! `y_hat = y + (v/omega)(cos(phi) - cos(phi + omega tau))`
 //! cancels catastrophically as `omega -> 0`. With the sum-to-product identities
@@ -9,7 +9,7 @@
 //! `cos(a) - cos(a + t) = 2 sin(a + t/2) sin(t/2)` it is rewritten exactly as
 //! `x_hat = x + v tau sinc(omega tau / 2) cos(phi + omega tau / 2)` (same for `y` with sin),
 //! where `sinc(u) = sin(u)/u` switches to its Taylor series below [`SINC_SERIES_BELOW`].
-//! At `omega = 0` this is the spec's straight line `x + v tau cos(phi)`; no division by
+//! At `omega = 0` this is the straight line `x + v tau cos(phi)`; no division by
 //! `omega` remains. Units: metres, radians, seconds; heading counter-clockwise from +x.
 
 use crate::geom::{Command, Pose};

@@ -1,6 +1,6 @@
-//! Gain Scheduler law (spec section 4 / Chapter V, Appendix C): the predicted one-period
-//! motion `J_A_hat(K; kappa, tau)` and `K_new`, the largest speed in `[0, k_max]` whose
-//! `J_A_hat` stays within the tolerance `epsilon`, found by bisection.
+//! Gain Scheduler law (dissertation Chapter V, Appendix C; `docs/GSM.md`): the predicted
+//! one-period motion `J_A_hat(K; kappa, tau)` and `K_new`, the largest speed in
+//! `[0, k_max]` whose `J_A_hat` stays within the tolerance `epsilon`, found by bisection.
 //!
 //! `J_A_hat = sqrt((2 - 2 cos(K kappa tau)) / kappa^2 + (K kappa tau)^2)`: the chord of the
 //! arc the robot drives in one delay (metres) combined with its heading change (radians),
@@ -120,7 +120,7 @@ mod tests {
 
     #[test]
     fn curved_known_values() {
-        // Independent reference: the spec formula bisected in Python (docs/GSM.md).
+        // Independent reference: the printed formula bisected in Python (docs/GSM.md).
         for &(kap, tau, want) in &[
             (1.8573, 0.1, 0.5689),
             (1.8573, 0.2369, 0.2402),
@@ -134,14 +134,14 @@ mod tests {
     }
 
     #[test]
-    fn j_matches_spec_formula() {
+    fn j_matches_printed_formula() {
         for &(k, kap, tau) in &[(0.5, 1.8573, 0.2369), (1.0, 11.5607, 0.3), (0.2, 50.0, 1.0)] {
             let t: f64 = k * kap * tau;
-            let spec = ((2.0 - 2.0 * t.cos()) / (kap * kap) + t * t).sqrt();
-            assert!((j_a_hat(k, kap, tau) - spec).abs() < 1e-12);
+            let printed = ((2.0 - 2.0 * t.cos()) / (kap * kap) + t * t).sqrt();
+            assert!((j_a_hat(k, kap, tau) - printed).abs() < 1e-12);
         }
         assert_eq!(j_a_hat(0.5, 0.0, 0.3), 0.15);
-        // Continuous towards kappa = 0 (the spec form loses all digits there).
+        // Continuous towards kappa = 0 (the printed form loses all digits there).
         assert!((j_a_hat(0.5, 1e-9, 0.3) - 0.15).abs() < 1e-15);
     }
 

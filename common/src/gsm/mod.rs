@@ -1,5 +1,6 @@
-//! The Gain Scheduler Middleware of spec section 4: Network Traffic Estimator (NTE),
-//! Feedback Preprocessor (FP) and Gain Scheduler (GS), each switchable.
+//! The Gain Scheduler Middleware (dissertation Chapters IV-V, Appendix C; `docs/GSM.md`):
+//! Network Traffic Estimator (NTE), Feedback Preprocessor (FP) and Gain Scheduler (GS),
+//! each switchable.
 //!
 //! * [`nte`]: FIFO of RTTs, `tau_hat = max(median, mean)`.
 //! * [`fp`]: unicycle prediction of the pose when the command lands.
@@ -7,10 +8,8 @@
 //! * [`table`]: precomputed 2-D / 1-D `K_new` tables ([`GainSchedule`]).
 //!
 //! This file holds the configuration ([`GainTable`], [`GsmConfig`]) and [`Gsm`], the
-//! per-session middleware. See `docs/GSM.md` for the design choices.
-//!
-//! CONTRACT (skeleton): the signatures below are used by `controller_core`; keep them,
-//! add freely.
+//! per-session middleware, which `controller_core` runs for every plant session. See
+//! `docs/GSM.md` for the design choices.
 
 pub mod ahead;
 pub mod fp;

@@ -1,4 +1,4 @@
-//! Network Traffic Estimator (NTE, spec section 4): a bounded FIFO of the last `window`
+//! Network Traffic Estimator (NTE, `docs/GSM.md`): a bounded FIFO of the last `window`
 //! round-trip times and the deliberately pessimistic estimate `tau_hat = max(median, mean)`.
 //!
 //! Units: seconds. Non-finite and negative RTTs are ignored (they cannot be delays).
@@ -10,7 +10,7 @@ use std::collections::VecDeque;
 /// Ten samples: with the iSpace RTT (about 0.24 s) plus up to one sampling period per
 /// stop-and-wait cycle, ten samples span roughly 2.5-3 s of history. That is long enough
 /// for the median to ignore isolated spikes (it needs 5 of 10 slow samples to move) and
-/// for the mean's standard error to be small (0.0127 s / sqrt(10) = 4 ms, spec section 5),
+/// for the mean's standard error to be small (0.0127 s / sqrt(10) = 4 ms, data/README.md),
 /// yet short enough that a step in delay (Chapter V's +0.35 s case) is tracked within one
 /// window: the mean, and therefore `max(median, mean)`, rises by 1/10 of the step with the
 /// very first slow sample, and the median follows after six.

@@ -1,6 +1,6 @@
-//! Builtin paths: `ispace` (the Chapter V five-segment path, designed here to spec
-//! section 7), `turn90` (Chapter IV) and `halfcircle` (Chapter III). Tables in
-//! `docs/PATHS.md`.
+//! Builtin paths: `ispace` (the Chapter V five-segment path, designed here to the
+//! properties Chapter V states), `turn90` (Chapter IV) and `halfcircle` (Chapter III).
+//! Tables in `docs/PATHS.md`.
 
 use super::{Path, PathError, Segment};
 use crate::geom::Pose;
@@ -26,8 +26,8 @@ pub const HALFCIRCLE_RADIUS: f64 = 1.0;
 /// | 5 | line |  0              | -          |    0       | 0.540      |
 ///
 /// Total length 4.2292 m; total absolute turning 450 deg = 7.8540 rad; length-weighted mean
-/// |curvature| = 7.8540 / 4.2292 = 1.8571 1/m (spec: 1.8573). Tightest radius 0.25 m at #4.
-/// End point (2.5667, 1.2067), end heading +90 deg.
+/// |curvature| = 7.8540 / 4.2292 = 1.8571 1/m (Chapter V: 1.8573). Tightest radius
+/// 0.25 m at #4. End point (2.5667, 1.2067), end heading +90 deg.
 pub const ISPACE_SEGMENTS: [Segment; 5] = [
     Segment::Line { length: 0.6 },
     Segment::Arc {

@@ -1,4 +1,4 @@
-//! Arc-length parameterised paths `P(d)` (spec sections 3, 7, 9): builtins and file formats.
+//! Arc-length parameterised paths `P(d)` (`docs/PATHS.md`): builtins and file formats.
 //!
 //! A [`Path`] is a chain of pieces, each a straight line or a circular arc of constant
 //! signed curvature, laid end to end from a start pose. Two ways to build one:
@@ -15,8 +15,8 @@
 //! Builtins live in [`builtin`](self::builtin) (documented in `docs/PATHS.md`), file
 //! parsing in [`parse`](self::parse).
 //!
-//! CONTRACT (skeleton): the signatures below are used by `plant_core`, `controller_core`
-//! and the binaries; keep them, add freely.
+//! Users: `plant_core` (costs, goal), `controller_core` and the trackers (reference
+//! point), and the binaries (loading with `shell::load::path`).
 
 mod builtin;
 mod parse;
@@ -443,8 +443,8 @@ impl Path {
     }
 
     /// The first arc length `d >= from_d` where the path leaves the circle of `radius`
-    /// around `(x, y)` (the look-ahead reference point of spec section 3), or the path's
-    /// length when the path stays inside up to its end. `None` when `P(from_d)` is itself
+    /// around `(x, y)` (the trackers' look-ahead reference point, `docs/TRACKERS.md`), or
+    /// the path's length when the path stays inside up to its end. `None` when `P(from_d)` is itself
     /// outside the circle (robot off the path or behind the previous reference) or the
     /// input is not finite.
     pub fn circle_exit(&self, from_d: f64, x: f64, y: f64, radius: f64) -> Option<f64> {

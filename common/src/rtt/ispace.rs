@@ -1,5 +1,5 @@
 //! The builtin `ispace` RTT law: a reconstruction of the measured iSpace RTT histogram
-//! (spec section 5, dissertation Chapter V Fig. 9), of which only four numbers were
+//! (dissertation Chapter V Fig. 9; `data/README.md`), of which only four numbers were
 //! published: min 0.2100 s, max 0.2810 s, mean 0.2369 s, std 0.0127 s (right-skewed).
 //!
 //! Family: a shifted (three-parameter) lognormal, `X = c + exp(mu + s Z)`, `Z ~ N(0, 1)`,

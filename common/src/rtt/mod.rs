@@ -1,4 +1,4 @@
-//! RTT models of spec section 5 (iSpace histogram, histogram CSV, trace, constant), the
+//! RTT models (`docs/PROXY.md`: iSpace histogram, histogram CSV, trace, constant), the
 //! uplink/downlink split policy, and the delay-link scheduler used by the proxy and the
 //! simulator. All seeded; nothing reads a clock or a file: text comes in as `&str`, time
 //! as `now: f64` seconds on the caller's clock, randomness as a `u64` seed.

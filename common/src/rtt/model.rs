@@ -1,7 +1,7 @@
 //! [`RttModel`]: the seeded RTT source built from an [`RttSpec`] (plus the text of its file,
-//! read by the caller), a seed and an `extra_delay` added to every RTT (spec section 5's
-//! "+0.35 s" case). Randomness: `ChaCha8Rng::seed_from_u64(seed)`, so a seed fixes the
-//! whole RTT sequence on every platform.
+//! read by the caller), a seed and an `extra_delay` added to every RTT (the dissertation's
+//! Chapter V "+0.35 s" case). Randomness: `ChaCha8Rng::seed_from_u64(seed)`, so a seed
+//! fixes the whole RTT sequence on every platform.
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;

@@ -1,7 +1,7 @@
 //! [`SplitPolicy`]: how one RTT is shared between the uplink (plant -> controller, `up`)
 //! and the downlink (controller -> plant, `down`). Default `uplink`: the whole RTT on the
 //! uplink, as in iSpace where camera acquisition and image processing (part of `tau_RC`)
-//! dominate (spec section 1).
+//! dominate (`docs/PROTOCOL.md`, "The loop").
 
 use std::fmt;
 

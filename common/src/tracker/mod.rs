@@ -1,4 +1,4 @@
-//! Path trackers: Quadratic Curve (spec section 3, Appendix B), Pure Pursuit and Vector
+//! Path trackers: Quadratic Curve (dissertation Appendix B), Pure Pursuit and Vector
 //! Pursuit (`docs/TRACKERS.md`).
 //!
 //! All share one reference-point search ([`navigation`]): the reference is the point of
@@ -8,8 +8,8 @@
 //! Frames and signs: the error `(e_x, e_y)` is the reference point in the robot frame
 //! (`e_x` ahead, `e_y` to the left), so a positive curvature / `omega_ref` turns left.
 //!
-//! CONTRACT (skeleton): the signatures below are used by `controller_core` and the GSM;
-//! keep them, add freely.
+//! Users: `controller_core` (through [`Tracker`]) and the GSM, which rescales a
+//! [`TrackerOutput`].
 
 pub mod navigation;
 mod pp;
@@ -73,7 +73,7 @@ pub trait Tracker: Send {
     fn name(&self) -> &'static str;
 }
 
-/// The reference point `(x_ref, y_ref)` in the robot frame: `(e_x, e_y)` of spec section 3.
+/// The reference point `(x_ref, y_ref)` in the robot frame: QC's `(e_x, e_y)` (step 2).
 pub fn robot_frame_error(pose: Pose, reference: [f64; 2]) -> (f64, f64) {
     let (dx, dy) = (reference[0] - pose.x, reference[1] - pose.y);
     let (s, c) = pose.phi.sin_cos();

@@ -1,4 +1,4 @@
-//! Reference-point navigation shared by the trackers (spec section 3, step 1).
+//! Reference-point navigation shared by the trackers (QC step 1, `docs/TRACKERS.md`).
 //!
 //! Rule: starting from the previous reference arc length `d_prev` (0 after a reset), if
 //! `P(d_prev)` is within the look-ahead distance `d0` of the robot, follow the path forward

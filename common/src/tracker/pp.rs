@@ -1,5 +1,5 @@
 //! The Pure Pursuit (PP) tracker (Amidi/Coulter): fixed look-ahead `d0`, constant forward
-//! speed, curvature `2 e_y / d0^2` (spec section 3), with the same reference-point
+//! speed, curvature `2 e_y / d0^2` (`docs/TRACKERS.md`), with the same reference-point
 //! navigation as QC. The curvature equals the geometric `2 e_y / (e_x^2 + e_y^2)` whenever
 //! the reference lies on the look-ahead circle (every step except when the reference is
 //! held or is the path's end point); using `d0^2` keeps it bounded near the end.

@@ -1,4 +1,4 @@
-//! The Quadratic Curve (QC) tracker, spec section 3 / Appendix B.
+//! The Quadratic Curve (QC) tracker, dissertation Appendix B (`docs/TRACKERS.md`).
 //!
 //! Per feedback pose: look-ahead `d0 = d_max / (1 + beta |A_prev|)`, clamped `>= d_min`;
 //! reference point by [`Navigator`]; robot-frame error `(e_x, e_y)`; parabola

@@ -288,8 +288,8 @@ mod tests {
         }
     }
 
-    /// The resolved accelerations satisfy the spec's equations as printed, with the drive
-    /// torque `T = N_a (K_t i - J_motor N_a w' - b_motor N_a w)` evaluated at the
+    /// The resolved accelerations satisfy the model's equations (`docs/UGV.md`), with the
+    /// drive torque `T = N_a (K_t i - J_motor N_a w' - b_motor N_a w)` evaluated at the
     /// *resulting* `w'` (checks the implicit rotor-inertia coupling), and the current
     /// obeys `L i' = V - K_e N_a w - R i`.
     #[test]

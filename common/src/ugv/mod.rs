@@ -1,5 +1,5 @@
-//! The UGV (plant) model of spec section 2: two DC motors with PI wheel-speed loops
-//! driving a nonholonomic differential-drive chassis. 10 states.
+//! The UGV (plant) model (`docs/UGV.md`; dissertation Appendix A): two DC motors with PI
+//! wheel-speed loops driving a nonholonomic differential-drive chassis. 10 states.
 //!
 //! # Signal chain (per wheel; right shown)
 //!
@@ -89,7 +89,7 @@ pub enum UgvError {
     },
 }
 
-/// Physical and controller parameters of a UGV (SI units). See spec section 2 table.
+/// Physical and controller parameters of a UGV (SI units; table in `docs/UGV.md`).
 ///
 /// Deserialising fills missing fields from [`UgvParams::ana2`] and rejects unknown fields;
 /// use [`UgvParams::from_toml_str`] to also validate.
@@ -134,7 +134,7 @@ pub struct UgvParams {
     pub v_supply: f64,
 }
 
-/// The 10-element state of spec section 2 plus the heading it implies.
+/// The 10-element state (`docs/UGV.md`) plus the heading it implies.
 ///
 /// Units: `x, y` m (CT position), `th_*` rad, `w_*` rad/s, `i_*` A, `z_*` rad (integral of
 /// the wheel-speed error).

@@ -21,9 +21,9 @@ impl Default for UgvParams {
 impl UgvParams {
     /// The dissertation's "Ana2" robot with PI gains calibrated to the 0.2756 s time constant.
     ///
-    /// Physical values: spec section 2 table. `kp`, `ki`: [`ANA2_KP`], [`ANA2_KI`] (PI zero
-    /// on the mechanical pole, 63.2 % of a wheel-speed step at 0.2756 s; the unit tests
-    /// re-measure it). `v_supply`: [`ANA2_V_SUPPLY`].
+    /// Physical values: dissertation Chapter V Tables 1-2. `kp`, `ki`: [`ANA2_KP`],
+    /// [`ANA2_KI`] (PI zero on the mechanical pole, 63.2 % of a wheel-speed step at
+    /// 0.2756 s; the unit tests re-measure it). `v_supply`: [`ANA2_V_SUPPLY`].
     pub fn ana2() -> Self {
         Self {
             b1: 0.0865,

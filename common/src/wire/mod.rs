@@ -8,8 +8,8 @@
 //! version -> kind -> exact length for the kind (`BadLength`) -> bincode (`Malformed`) ->
 //! validation (`NonFinite`, `OutOfRange`). No input panics.
 //!
-//! CONTRACT (skeleton): the checked types below are used by the session cores; keep them,
-//! add freely (the wire-form structs live behind `encode`/`decode`).
+//! The session cores see only the checked types below; the wire-form structs live behind
+//! `encode`/`decode`.
 
 pub mod bounds;
 pub(crate) mod codec;

@@ -2,7 +2,7 @@
 //! with the 2-D GSM), Set A + 0.35 s, Set B (1-D tables, kappa fixed), Set C (1-D tables,
 //! tau fixed), and the improved middleware `gsm+` and the Vector Pursuit tracker (with the
 //! GSM) on Set A and A + 0.35 s, each beside the
-//! dissertation's values (spec section 7). Every row is the mean over `--seeds` seeds of
+//! dissertation's Chapter V values. Every row is the mean over `--seeds` seeds of
 //! the delay model; the figures and trajectory CSVs are of the first seed.
 
 use super::{fig, pool, run_args, write, Common};
@@ -335,7 +335,7 @@ pub fn main(args: Args) -> anyhow::Result<()> {
     let _ = writeln!(
         md,
         "\nJ = w1 J1 + w2 J2 with the weights normalised on the no-delay run of this path \
-         (spec section 6). Simulated {sim_s:.0} s of robot time in {wall_s:.2} s of loop \
+         (docs/RESULTS.md). Simulated {sim_s:.0} s of robot time in {wall_s:.2} s of loop \
          wall time: {:.0} simulated s per wall s (one thread). Figures: run_NN_*.svg.",
         sim_s / wall_s.max(1e-9)
     );

@@ -1,4 +1,4 @@
-//! `ispace lab gain-table`: the GS law `K_new(kappa, tau)` (spec section 4) as the 2-D
+//! `ispace lab gain-table`: the GS law `K_new(kappa, tau)` (`docs/GSM.md`) as the 2-D
 //! table the controller interpolates, beside exact bisection, and the 1-D variants (kappa
 //! fixed at 0, 1.8573, 11.5607; tau fixed at 0.2100, 0.2369, 0.2810 s): CSV and SVG.
 

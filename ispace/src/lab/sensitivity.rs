@@ -1,5 +1,5 @@
-//! `ispace lab sensitivity`: Chapter III (spec section 8). The analytic one-period cost J
-//! and its sensitivities at a point (`--json` for an object), the published grid as
+//! `ispace lab sensitivity`: Chapter III (`docs/EXPERIMENTS.md`). The analytic one-period
+//! cost J and its sensitivities at a point (`--json` for an object), the published grid as
 //! tables and heat maps (`--grid`), and beside them an empirical sensitivity from the
 //! simulator (`--empirical`).
 //!
