@@ -73,8 +73,8 @@ fn gsm_beats_no_middleware_under_ispace_delay() {
         "GSM J {j_gsm} not below unprotected J {j_none}"
     );
     // Measured over real UDP here: GSM J 2.1-2.9 run alone, 4.8 once in CI beside another
-    // real-time test (since serialised); unprotected J 25-31 (docs/RESULTS.md). The shape of
-    // the dissertation's Chapter V results: GSM recovers most of what the delay costs.
+    // real-time test (since serialised); unprotected J 25-31 (docs/RESULTS.md). The shape
+    // of the dissertation's Chapter V results: GSM recovers most of what the delay costs.
     assert!(j_gsm < 6.0, "GSM J {j_gsm}");
     assert!(j_none > 10.0, "unprotected J {j_none}");
     assert!(

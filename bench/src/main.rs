@@ -1,6 +1,7 @@
 //! `bench`: the timing, speed and scale benchmarks (`docs/PERFORMANCE.md`), each beside a
-//! baseline measured in the same run, printed as one table. All on loopback, with the real binaries
-//! (`netem-proxy`, `controller`, `plant`) as OS processes where a figure is about them.
+//! baseline measured in the same run, printed as one table. All on loopback, with the real
+//! binaries (`netem-proxy`, `controller`, `plant`) as OS processes where a figure is about
+//! them.
 //!
 //! `cargo run --release -p bench -- all` runs everything (a few minutes); each target has
 //! its own subcommand; `smoke` runs every benchmark at tiny sizes (checks the code, not the

@@ -8,10 +8,11 @@
 //!
 //! Per sensor packet (`docs/PROTOCOL.md`, `docs/GSM.md`): the NTE takes the RTT the plant
 //! measured (each measurement once), the FP predicts the pose at the instant the command
-//! will land, the tracker runs on that prediction, the GS rescales its speed for
-//! `tau_hat`, and the reply echoes the sample's sequence number and time with the controller's receive and
-//! send times. A plant is identified by its source address and plant id; a new epoch from
-//! the same plant resets its session. Duplicated or older samples are dropped as stale.
+//! will land, the tracker runs on that prediction, the GS rescales its speed for `tau_hat`,
+//! and the reply echoes the sample's sequence number and time with the controller's receive
+//! and send times. A plant is identified by its source address and plant id; a new epoch
+//! from the same plant resets its session. Duplicated or older samples are dropped as
+//! stale.
 
 use crate::drops::DropCounters;
 use crate::geom::{Command, Pose};

@@ -1,10 +1,11 @@
 //! Look-ahead Gain Scheduler ("Beyond the dissertation", its future work): the GS of
 //! Chapter V (`docs/GSM.md`) schedules on the tracker's commanded curvature only, so it
-//! notices a tighter turn only once the robot is in it. This variant also looks along the path over the
-//! stretch the robot can cover before its next command can act (from the predicted
-//! pose's closest path point, one delayed period `K tau_hat` plus the tracker's reference
-//! distance) and schedules on the tightest curvature there: `K_new(max(|kappa_cmd|,
-//! max |kappa_path|), tau_hat)`, keeping the tracker's own curvature for the turn rate.
+//! notices a tighter turn only once the robot is in it. This variant also looks along the
+//! path over the stretch the robot can cover before its next command can act (from the
+//! predicted pose's closest path point, one delayed period `K tau_hat` plus the tracker's
+//! reference distance) and schedules on the tightest curvature there:
+//! `K_new(max(|kappa_cmd|, max |kappa_path|), tau_hat)`, keeping the tracker's own
+//! curvature for the turn rate.
 
 use super::Gsm;
 use crate::geom::{Command, Pose};

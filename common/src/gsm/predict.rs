@@ -5,8 +5,8 @@
 //!
 //! Why the held command is the whole "command in flight": in the stop-and-wait loop
 //! (`docs/PROTOCOL.md`) a sample leaves the plant at the first tick after the previous
-//! command landed, and the next command lands one RTT later; in between the robot holds
-//! the command it reports as `applied`. So the prediction needs only the state at the sample.
+//! command landed, and the next command lands one RTT later; in between the robot holds the
+//! command it reports as `applied`. So the prediction needs only the state at the sample.
 //!
 //! State reconstruction from a sensor packet: pose `(x, y, phi)` and wheel speeds are
 //! measured. The armature currents and PI integrator states are not; we take the PI

@@ -444,9 +444,9 @@ impl Path {
 
     /// The first arc length `d >= from_d` where the path leaves the circle of `radius`
     /// around `(x, y)` (the trackers' look-ahead reference point, `docs/TRACKERS.md`), or
-    /// the path's length when the path stays inside up to its end. `None` when `P(from_d)` is itself
-    /// outside the circle (robot off the path or behind the previous reference) or the
-    /// input is not finite.
+    /// the path's length when the path stays inside up to its end. `None` when `P(from_d)`
+    /// is itself outside the circle (robot off the path or behind the previous reference)
+    /// or the input is not finite.
     pub fn circle_exit(&self, from_d: f64, x: f64, y: f64, radius: f64) -> Option<f64> {
         if !x.is_finite() || !y.is_finite() || !radius.is_finite() || radius <= 0.0 {
             return None;
