@@ -167,22 +167,15 @@ impl ServeArgs {
             .map_err(|e| ProxyError::Config(format!("--idle-timeout: {e}")))?;
         let cfg = ProxyConfig {
             upstream,
-            rtt: net.rtt,
-            rtt_text: net.rtt_text,
-            extra_delay: net.extra_delay,
-            split: net.split,
-            seed: net.seed,
+            network: net,
             record: self.record.clone(),
             max_flows: self.max_flows,
-            queue: net.queue,
             max_datagram: self.max_datagram,
             idle_timeout: Duration::from_secs_f64(idle),
             spin_margin: Duration::from_micros(self.spin_us),
             linger: Duration::from_micros(self.linger_us),
             warm_lead: Duration::from_micros(self.warm_up_us),
             realtime: !self.no_realtime,
-            impair_up: net.up,
-            impair_down: net.down,
         };
         cfg.validate()?;
         Ok((listen, cfg, self.report_json.clone()))
@@ -405,10 +398,11 @@ mod tests {
         let (listen, cfg, report) = cli.run.to_config().unwrap();
         assert_eq!(listen.port(), 0);
         assert_eq!(cfg.upstream.port(), 5000);
-        assert_eq!(cfg.rtt, RttSpec::Const(0.2369));
-        assert_eq!(cfg.extra_delay, 0.35);
-        assert_eq!(cfg.split, SplitPolicy::Fraction(0.5));
-        assert_eq!((cfg.seed, cfg.max_flows, cfg.queue), (9, 3, 4096));
+        let net = &cfg.network;
+        assert_eq!(net.rtt, RttSpec::Const(0.2369));
+        assert_eq!(net.extra_delay, 0.35);
+        assert_eq!(net.split, SplitPolicy::Fraction(0.5));
+        assert_eq!((net.seed, cfg.max_flows, net.queue), (9, 3, 4096));
         assert!(report.is_none());
     }
 
@@ -416,8 +410,8 @@ mod tests {
     fn defaults_and_errors() {
         let cli = parse(&["--listen", "127.0.0.1:0", "--upstream", "127.0.0.1:1"]).unwrap();
         let (_, cfg, _) = cli.run.to_config().unwrap();
-        assert_eq!(cfg.rtt, RttSpec::BuiltinIspace);
-        assert_eq!(cfg.split, SplitPolicy::Uplink);
+        assert_eq!(cfg.network.rtt, RttSpec::BuiltinIspace);
+        assert_eq!(cfg.network.split, SplitPolicy::Uplink);
         assert!(parse(&["--listen", "127.0.0.1:0"]).is_err());
         for bad in [
             vec!["--rtt", "hist:/nonexistent"],

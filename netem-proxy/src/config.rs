@@ -8,7 +8,8 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use common::proxy_core::ProxyCoreConfig;
-use common::rtt::{DirImpairments, Impairments, RttSpec, SplitPolicy};
+use common::rtt::{Impairments, RttSpec};
+use common::scenario::NetworkConfig;
 use thiserror::Error;
 
 /// Largest UDP payload over IPv4.
@@ -40,22 +41,13 @@ impl ProxyError {
 pub struct ProxyConfig {
     /// Where client datagrams are forwarded (the controller).
     pub upstream: SocketAddr,
-    /// RTT model spec (`--rtt`).
-    pub rtt: RttSpec,
-    /// Text of `rtt.file()` (read by the caller, see [`read_rtt_file`]).
-    pub rtt_text: Option<String>,
-    /// Constant added to every RTT (s, `--extra-delay`).
-    pub extra_delay: f64,
-    /// How each RTT is shared between up and down (`--split`).
-    pub split: SplitPolicy,
-    /// RNG seed of the RTT model (`--seed`).
-    pub seed: u64,
+    /// The network to apply: the scenario's RTT law (with the text of its `hist:`/`trace:`
+    /// file), extra delay, split, seed, queue and impairments per direction.
+    pub network: NetworkConfig,
     /// CSV of applied delays (`--record`).
     pub record: Option<PathBuf>,
     /// Maximum number of concurrent flows (`--max-flows`).
     pub max_flows: usize,
-    /// Maximum datagrams waiting for release (`--queue`).
-    pub queue: usize,
     /// Larger datagrams are dropped as `oversize` (`--max-datagram`, <= 65507).
     pub max_datagram: usize,
     /// A flow with no traffic either way for this long is evicted (`--idle-timeout`).
@@ -72,35 +64,24 @@ pub struct ProxyConfig {
     /// Ask for `SCHED_FIFO` priority for the datapath thread (best effort;
     /// `--no-realtime` turns it off).
     pub realtime: bool,
-    /// Loss, duplication, corruption, FIFO and rate limit of client -> upstream datagrams.
-    pub impair_up: DirImpairments,
-    /// The same for upstream -> client datagrams.
-    pub impair_down: DirImpairments,
 }
 
 impl ProxyConfig {
-    /// Defaults: builtin iSpace RTT, uplink split, seed 1, 1024 flows, queue 4096,
-    /// 2048-byte datagrams, 60 s idle timeout, 100 us spin margin, 50 us linger for a
-    /// reply, 200 us warm-up lead, real-time datapath thread.
+    /// Defaults: the default scenario's network (builtin iSpace RTT, uplink split, seed 1,
+    /// queue 4096), 1024 flows, 2048-byte datagrams, 60 s idle timeout, 100 us spin
+    /// margin, 50 us linger for a reply, 200 us warm-up lead, real-time datapath thread.
     pub fn new(upstream: SocketAddr) -> Self {
         Self {
             upstream,
-            rtt: RttSpec::BuiltinIspace,
-            rtt_text: None,
-            extra_delay: 0.0,
-            split: SplitPolicy::Uplink,
-            seed: 1,
+            network: NetworkConfig::default(),
             record: None,
             max_flows: 1024,
-            queue: 4096,
             max_datagram: 2048,
             idle_timeout: Duration::from_secs(60),
             spin_margin: Duration::from_micros(100),
             linger: Duration::from_micros(50),
             warm_lead: Duration::from_micros(200),
             realtime: true,
-            impair_up: DirImpairments::default(),
-            impair_down: DirImpairments::default(),
         }
     }
 
@@ -110,15 +91,15 @@ impl ProxyConfig {
         ProxyCoreConfig {
             max_flows: self.max_flows,
             idle_timeout: self.idle_timeout.as_secs_f64(),
-            queue: self.queue,
+            queue: self.network.queue,
             max_datagram: self.max_datagram,
             record: self.record.is_some(),
         }
     }
 
-    /// The impairments of both directions, seeded with `seed`.
+    /// The impairments of both directions, seeded with the network's seed.
     pub fn impairments(&self) -> Impairments {
-        Impairments::new(self.impair_up, self.impair_down, self.seed)
+        self.network.impairments()
     }
 
     /// Check the numeric limits.
@@ -127,7 +108,7 @@ impl ProxyConfig {
         if self.max_flows == 0 {
             return bad("--max-flows must be at least 1".into());
         }
-        if self.queue == 0 {
+        if self.network.queue == 0 {
             return bad("--queue must be at least 1".into());
         }
         if self.max_datagram == 0 || self.max_datagram > MAX_UDP_PAYLOAD {
@@ -139,7 +120,7 @@ impl ProxyConfig {
         if self.idle_timeout.is_zero() {
             return bad("--idle-timeout must be positive".into());
         }
-        for (dir, d) in [("up", &self.impair_up), ("down", &self.impair_down)] {
+        for (dir, d) in [("up", &self.network.up), ("down", &self.network.down)] {
             d.validate()
                 .map_err(|m| ProxyError::Config(format!("{m} ({dir})")))?;
         }
@@ -178,7 +159,7 @@ mod tests {
         assert!(c.validate().is_ok());
         for f in [
             |c: &mut ProxyConfig| c.max_flows = 0,
-            |c: &mut ProxyConfig| c.queue = 0,
+            |c: &mut ProxyConfig| c.network.queue = 0,
             |c: &mut ProxyConfig| c.max_datagram = 70_000,
             |c: &mut ProxyConfig| c.idle_timeout = Duration::ZERO,
         ] {

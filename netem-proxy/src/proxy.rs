@@ -30,24 +30,20 @@ impl Prepared {
     }
 }
 
-/// Validate `config`, build the RTT model (from `config.rtt_text` for file specs) and
+/// Validate `config`, build the RTT model (from `network.rtt_text` for file specs) and
 /// create the record file. Every failure is a [`ProxyError::Config`] naming the problem.
 pub fn prepare(config: ProxyConfig) -> Result<Prepared, ProxyError> {
     config.validate()?;
-    let model = RttModel::new(
-        &config.rtt,
-        config.rtt_text.as_deref(),
-        config.seed,
-        config.extra_delay,
-    )
-    .map_err(|e| match config.rtt.file() {
-        Some(f) => ProxyError::Config(format!("rtt file '{f}': {e}")),
-        None => ProxyError::Config(e.to_string()),
-    })?;
+    let net = &config.network;
+    let model = RttModel::new(&net.rtt, net.rtt_text.as_deref(), net.seed, net.extra_delay)
+        .map_err(|e| match net.rtt.file() {
+            Some(f) => ProxyError::Config(format!("rtt file '{f}': {e}")),
+            None => ProxyError::Config(e.to_string()),
+        })?;
     let label = model.label();
     let recorder = config.record.as_deref().map(Recorder::create).transpose()?;
     Ok(Prepared {
-        pairing: RttPairing::new(model, config.split),
+        pairing: RttPairing::new(model, config.network.split),
         config,
         recorder,
         label,
@@ -158,8 +154,8 @@ mod tests {
     async fn const_delay_round_trip_and_counts() {
         let (echo, _e) = echo_server().await;
         let mut cfg = ProxyConfig::new(echo);
-        cfg.rtt = RttSpec::Const(0.030);
-        cfg.split = common::rtt::SplitPolicy::Fraction(0.5);
+        cfg.network.rtt = RttSpec::Const(0.030);
+        cfg.network.split = common::rtt::SplitPolicy::Fraction(0.5);
         let (proxy, stop, h) = start(cfg).await;
         let client = UdpSocket::bind("127.0.0.1:0").await.unwrap();
         let mut buf = [0u8; 64];
@@ -194,7 +190,7 @@ mod tests {
     async fn oversize_and_flow_table_full_are_dropped_with_reasons() {
         let (echo, _e) = echo_server().await;
         let mut cfg = ProxyConfig::new(echo);
-        cfg.rtt = RttSpec::None;
+        cfg.network.rtt = RttSpec::None;
         cfg.max_flows = 1;
         cfg.max_datagram = 100;
         let (proxy, stop, h) = start(cfg).await;
@@ -233,7 +229,7 @@ mod tests {
     async fn an_idle_flow_is_evicted_for_a_new_one_and_its_socket_unwatched() {
         let (echo, _e) = echo_server().await;
         let mut cfg = ProxyConfig::new(echo);
-        cfg.rtt = RttSpec::None;
+        cfg.network.rtt = RttSpec::None;
         cfg.max_flows = 1;
         cfg.idle_timeout = Duration::from_millis(200);
         let (proxy, stop, h) = start(cfg).await;
@@ -260,7 +256,7 @@ mod tests {
     async fn queued_datagrams_are_dropped_at_shutdown_and_config_errors_are_typed() {
         let (echo, _e) = echo_server().await;
         let mut cfg = ProxyConfig::new(echo);
-        cfg.rtt = RttSpec::Const(10.0);
+        cfg.network.rtt = RttSpec::Const(10.0);
         let (proxy, stop, h) = start(cfg).await;
         let a = UdpSocket::bind("127.0.0.1:0").await.unwrap();
         a.send_to(b"x", proxy).await.unwrap();
@@ -270,8 +266,8 @@ mod tests {
         assert_eq!(rep.up.dropped.get(DropReason::Shutdown), 1);
 
         let mut bad = ProxyConfig::new(echo);
-        bad.rtt = RttSpec::Hist("h.csv".into());
-        bad.rtt_text = Some("0.3,0.2,1\n".into());
+        bad.network.rtt = RttSpec::Hist("h.csv".into());
+        bad.network.rtt_text = Some("0.3,0.2,1\n".into());
         let e = prepare(bad).err().unwrap();
         assert_eq!(
             e.to_string(),

@@ -83,9 +83,9 @@ impl ProxyReport {
         let c = done.core;
         Self {
             rtt_model,
-            seed: cfg.seed,
-            split: cfg.split.to_string(),
-            extra_delay_s: cfg.extra_delay,
+            seed: cfg.network.seed,
+            split: cfg.network.split.to_string(),
+            extra_delay_s: cfg.network.extra_delay,
             listen: listen.to_string(),
             upstream: cfg.upstream.to_string(),
             duration_s: done.duration_s,

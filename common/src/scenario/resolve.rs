@@ -38,6 +38,24 @@ pub struct NetworkConfig {
     pub down: DirImpairments,
 }
 
+impl Default for NetworkConfig {
+    /// The default scenario's network.
+    fn default() -> Self {
+        let s = Scenario::default();
+        let n = s.network;
+        Self {
+            rtt: n.rtt,
+            rtt_text: None,
+            extra_delay: n.extra_delay,
+            split: n.split,
+            seed: s.seed,
+            queue: n.queue,
+            up: n.up,
+            down: n.down,
+        }
+    }
+}
+
 impl NetworkConfig {
     /// The seeded RTT law.
     pub fn rtt_model(&self) -> Result<RttModel, ScenarioError> {
