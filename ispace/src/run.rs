@@ -5,8 +5,7 @@ use crate::report::RunReport;
 use crate::spawn::{self, ChildConfigError, Proc};
 use anyhow::{bail, Context};
 use clap::Args;
-use common::rtt::RttSpec;
-use common::scenario::{Resolved, RobotSource, Scenario};
+use common::scenario::{Resolved, Scenario};
 use serde_json::Value;
 use shell::cli::ScenarioArgs;
 use shell::exit::config_err;
@@ -78,23 +77,9 @@ pub const SCENARIO_FILE: &str = "scenario.toml";
 
 /// Make every file the scenario names absolute (a builtin path or robot stays a name).
 pub fn absolute_files(s: &mut Scenario) {
-    let abs = |f: &str| -> String {
+    s.map_files(|f| {
         std::fs::canonicalize(f).map_or_else(|_| f.to_string(), |p| p.display().to_string())
-    };
-    if common::path::Path::builtin(s.path.strip_prefix("builtin:").unwrap_or(&s.path)).is_err() {
-        s.path = abs(s.path.strip_prefix("file:").unwrap_or(&s.path));
-    }
-    if let Some(f) = s.robot.file() {
-        s.robot = RobotSource::Named(abs(f));
-    }
-    if let Some(k) = &s.key_file {
-        s.key_file = Some(abs(k));
-    }
-    s.network.rtt = match &s.network.rtt {
-        RttSpec::Hist(f) => RttSpec::Hist(abs(f)),
-        RttSpec::Trace(f) => RttSpec::Trace(abs(f)),
-        other => other.clone(),
-    };
+    });
 }
 
 pub fn main(args: RunOptions) -> anyhow::Result<()> {

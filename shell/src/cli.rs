@@ -45,14 +45,18 @@ pub struct ScenarioArgs {
 
 impl ScenarioArgs {
     /// The scenario: the file (or the defaults), every flag given applied onto it,
-    /// validated.
+    /// validated. Files the scenario file names are relative to its folder; files the
+    /// flags name, to the working directory.
     pub fn scenario(&self) -> anyhow::Result<Scenario> {
         let mut s = match &self.scenario {
             None => Scenario::default(),
             Some(p) => {
                 let what = format!("--scenario {}", p.display());
                 let text = std::fs::read_to_string(p).map_err(|e| config_err(&what, e))?;
-                Scenario::parse_toml(&text).map_err(|e| config_err(&what, e))?
+                let mut s = Scenario::parse_toml(&text).map_err(|e| config_err(&what, e))?;
+                let dir = p.parent().unwrap_or(std::path::Path::new(""));
+                s.map_files(|name| dir.join(name).display().to_string());
+                s
             }
         };
         self.apply(&mut s);
@@ -447,6 +451,29 @@ mod tests {
         assert_eq!(s.network.up.rate.unwrap().queue, 3);
         assert_eq!(s.controller.tracker.vp.k, f64::INFINITY);
         assert_eq!(s.controller.tracker.kind, TrackerName::Vp);
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
+    fn files_in_a_scenario_file_are_relative_to_its_folder() {
+        let dir = std::env::temp_dir().join(format!("ispace-cli-rel-{}", std::process::id()));
+        std::fs::create_dir_all(dir.join("sub")).unwrap();
+        std::fs::write(dir.join("sub/line.csv"), "x,y\n0,0\n2,0\n").unwrap();
+        std::fs::write(dir.join("sub/s.toml"), "path = \"line.csv\"\n").unwrap();
+        let f = dir.join("sub/s.toml").display().to_string();
+        let r = Cli::try_parse_from(["t", "--scenario", &f])
+            .unwrap()
+            .s
+            .resolve()
+            .unwrap();
+        assert!((r.path.length() - 2.0).abs() < 1e-12);
+        // A flag's file is the working directory's: this one does not exist there.
+        let e = Cli::try_parse_from(["t", "--scenario", &f, "--path", "line.csv"])
+            .unwrap()
+            .s
+            .resolve()
+            .unwrap_err();
+        assert!(format!("{e:#}").contains("line.csv"), "{e:#}");
         std::fs::remove_dir_all(&dir).ok();
     }
 

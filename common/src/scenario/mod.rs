@@ -366,6 +366,34 @@ impl Scenario {
         toml::to_string(self).unwrap_or_else(|e| format!("# cannot write the scenario: {e}\n"))
     }
 
+    /// Every file this scenario names (a path file, a robot file, the key file, a `hist:` or
+    /// `trace:` file), as `f(name)`: the names a scenario file gives are relative to its
+    /// folder, so its reader rebases them with `f = |n| dir.join(n)` (absolute names and
+    /// builtin paths and robots are left alone by the caller's `f` and by this).
+    pub fn map_files(&mut self, mut f: impl FnMut(&str) -> String) {
+        let builtin =
+            |p: &str| crate::path::Path::builtin(p.strip_prefix("builtin:").unwrap_or(p)).is_ok();
+        if !builtin(&self.path) {
+            let name = self
+                .path
+                .strip_prefix("file:")
+                .unwrap_or(&self.path)
+                .to_string();
+            self.path = f(&name);
+        }
+        if let Some(r) = self.robot.file().map(str::to_string) {
+            self.robot = RobotSource::Named(f(&r));
+        }
+        if let Some(k) = self.key_file.take() {
+            self.key_file = Some(f(&k));
+        }
+        self.network.rtt = match &self.network.rtt {
+            RttSpec::Hist(p) => RttSpec::Hist(f(p)),
+            RttSpec::Trace(p) => RttSpec::Trace(f(p)),
+            other => other.clone(),
+        };
+    }
+
     /// A short label: `<rtt label> <middleware> on <path>`.
     pub fn label(&self) -> String {
         format!(
