@@ -176,11 +176,7 @@ async fn run_shared(
     let mut drops = DropCounters::new();
     let mut send_errors = 0;
     for (w, r) in results.into_iter().enumerate() {
-        for (reason, n) in r.drops.iter() {
-            for _ in 0..n {
-                drops.count(reason);
-            }
-        }
+        drops.add(&r.drops);
         send_errors += r.send_errors;
         for (i, sum, timing) in r.plants {
             outcomes.push((i, ports[w], sum, timing));
@@ -286,11 +282,7 @@ fn aggregate(f: &FleetRun, outcomes: Vec<Outcome>, extra: DropCounters) -> Fleet
         s.commands_applied += sum.commands_applied;
         s.resends += sum.resends;
         s.watchdog_stops += sum.watchdog_stops;
-        for (reason, n) in sum.drops.iter() {
-            for _ in 0..n {
-                drops.count(reason);
-            }
-        }
+        drops.add(&sum.drops);
         late.extend_from_slice(&timing.tick_late);
         lat.extend_from_slice(&timing.cmd_latency);
         to_send.extend_from_slice(&timing.sample_to_send);
