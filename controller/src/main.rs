@@ -48,7 +48,7 @@ fn main() -> ExitCode {
 }
 
 fn real_main(cli: Cli) -> anyhow::Result<()> {
-    let resolved = cli.scenario.resolve()?;
+    let resolved = cli.scenario.resolve_endpoint()?;
     let cfg = resolved.controller_config();
     let key = resolved.key.clone();
     let scenario = &resolved.scenario;

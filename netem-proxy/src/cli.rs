@@ -158,11 +158,13 @@ impl ServeArgs {
     pub fn to_config(&self) -> Result<(SocketAddr, ProxyConfig, Option<PathBuf>), ProxyError> {
         let listen = resolve("listen", self.listen.as_deref().unwrap_or_default())?;
         let upstream = resolve("upstream", self.upstream.as_deref().unwrap_or_default())?;
+        // The proxy needs the network alone: the path, robot and key files the scenario
+        // names may live only on the plant's and the controller's hosts.
         let net = self
             .scenario
-            .resolve()
-            .map_err(|e| ProxyError::Config(format!("{e:#}")))?
-            .network_config();
+            .scenario()
+            .and_then(|s| shell::load::network(&s))
+            .map_err(|e| ProxyError::Config(format!("{e:#}")))?;
         let idle = parse_seconds(&self.idle_timeout)
             .map_err(|e| ProxyError::Config(format!("--idle-timeout: {e}")))?;
         let cfg = ProxyConfig {

@@ -84,7 +84,7 @@ fn real_main(cli: Cli) -> anyhow::Result<()> {
             "not available with --fleet (one summary for the fleet)",
         ));
     }
-    let resolved = cli.scenario.resolve()?;
+    let resolved = cli.scenario.resolve_endpoint()?;
     let path = (*resolved.path).clone();
     let robot = resolved.robot.clone();
     let controller = resolve(&cli.controller)?;

@@ -76,6 +76,12 @@ impl ScenarioArgs {
     pub fn resolve(&self) -> anyhow::Result<Resolved> {
         crate::load::resolve(self.scenario()?)
     }
+
+    /// The scenario with the files of the plant and the controller read (all but the RTT
+    /// law's, [`crate::load::resolve_endpoint`]).
+    pub fn resolve_endpoint(&self) -> anyhow::Result<Resolved> {
+        crate::load::resolve_endpoint(self.scenario()?)
+    }
 }
 
 fn set<T: Clone>(dst: &mut T, v: &Option<T>) {

@@ -64,6 +64,23 @@ pub fn key(file: &std::path::Path) -> anyhow::Result<std::sync::Arc<common::auth
     Ok(std::sync::Arc::new(key))
 }
 
+/// [`resolve`] for the plant or the controller: every file but the RTT law's.
+pub fn resolve_endpoint(
+    scenario: common::scenario::Scenario,
+) -> anyhow::Result<common::scenario::Resolved> {
+    let mut read = |name: &str| std::fs::read(name).map_err(|e| e.to_string());
+    common::scenario::Resolved::endpoint(scenario, &mut read).map_err(|e| config_err("scenario", e))
+}
+
+/// The network of `scenario` (reading only its RTT law's file).
+pub fn network(
+    scenario: &common::scenario::Scenario,
+) -> anyhow::Result<common::scenario::NetworkConfig> {
+    let mut read = |name: &str| std::fs::read(name).map_err(|e| e.to_string());
+    common::scenario::NetworkConfig::from_scenario(scenario, &mut read)
+        .map_err(|e| config_err("scenario", e))
+}
+
 /// Read the files `scenario` names (path, robot, key, RTT law) and derive every role's
 /// configuration from it; a bad setting or file is a configuration error (exit code 2).
 pub fn resolve(scenario: common::scenario::Scenario) -> anyhow::Result<common::scenario::Resolved> {

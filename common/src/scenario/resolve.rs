@@ -79,8 +79,20 @@ fn text(what: &str, name: &str, bytes: Vec<u8>) -> Result<String, ScenarioError>
 }
 
 impl Resolved {
-    /// Validate `scenario` and read the files it names through `read`.
+    /// Validate `scenario` and read every file it names through `read`.
     pub fn new(scenario: Scenario, read: &mut ReadFile<'_>) -> Result<Self, ScenarioError> {
+        scenario.validate()?;
+        let rtt_text = read_rtt_text(&scenario, read)?;
+        let r = Self::endpoint(scenario, read)?;
+        let r = Self { rtt_text, ..r };
+        r.network_config().rtt_model()?;
+        Ok(r)
+    }
+
+    /// [`Resolved::new`] for the plant or the controller: every file but the RTT law's,
+    /// which only the network needs (and which their hosts may not have). The network
+    /// settings are still validated; [`Resolved::network_config`] then has no file text.
+    pub fn endpoint(scenario: Scenario, read: &mut ReadFile<'_>) -> Result<Self, ScenarioError> {
         scenario.validate()?;
         let path = Arc::new(load_path(&scenario.path, read)?);
         let robot = match &scenario.robot {
@@ -109,24 +121,13 @@ impl Resolved {
                 Some(Arc::new(key))
             }
         };
-        let spec = &scenario.network.rtt;
-        let rtt_text = match spec.file() {
-            None => None,
-            Some(f) => {
-                let bytes = read(f)
-                    .map_err(|e| ScenarioError(format!("--rtt {spec}: cannot read {f}: {e}")))?;
-                Some(text("--rtt", f, bytes)?)
-            }
-        };
-        let r = Self {
+        Ok(Self {
             scenario,
             path,
             robot,
             key,
-            rtt_text,
-        };
-        r.network_config().rtt_model()?;
-        Ok(r)
+            rtt_text: None,
+        })
     }
 
     /// The plant's configuration (its id and epoch are the process's: set them after).
@@ -173,17 +174,51 @@ impl Resolved {
 
     /// The network's configuration (for the delay proxy and the simulator).
     pub fn network_config(&self) -> NetworkConfig {
-        let n = &self.scenario.network;
-        NetworkConfig {
+        NetworkConfig::of(&self.scenario, self.rtt_text.clone())
+    }
+}
+
+/// The text of the RTT law's `hist:`/`trace:` file, if it has one.
+fn read_rtt_text(
+    scenario: &Scenario,
+    read: &mut ReadFile<'_>,
+) -> Result<Option<String>, ScenarioError> {
+    let spec = &scenario.network.rtt;
+    match spec.file() {
+        None => Ok(None),
+        Some(f) => {
+            let bytes = read(f)
+                .map_err(|e| ScenarioError(format!("--rtt {spec}: cannot read {f}: {e}")))?;
+            Ok(Some(text("--rtt", f, bytes)?))
+        }
+    }
+}
+
+impl NetworkConfig {
+    fn of(scenario: &Scenario, rtt_text: Option<String>) -> Self {
+        let n = &scenario.network;
+        Self {
             rtt: n.rtt.clone(),
-            rtt_text: self.rtt_text.clone(),
+            rtt_text,
             extra_delay: n.extra_delay,
             split: n.split,
-            seed: self.scenario.seed,
+            seed: scenario.seed,
             queue: n.queue,
             up: n.up,
             down: n.down,
         }
+    }
+
+    /// The network of `scenario` alone, validated, reading only the RTT law's file: what
+    /// a proxy needs, on a host that may not have the scenario's path, robot or key files.
+    pub fn from_scenario(
+        scenario: &Scenario,
+        read: &mut ReadFile<'_>,
+    ) -> Result<Self, ScenarioError> {
+        scenario.validate()?;
+        let net = Self::of(scenario, read_rtt_text(scenario, read)?);
+        net.rtt_model()?;
+        Ok(net)
     }
 }
 

@@ -121,3 +121,31 @@ fn the_gs_top_speed_reaches_the_controller() {
     let r = Resolved::new(s, &mut no_files).unwrap();
     assert_eq!(r.controller_config().gsm.k_max, 0.3);
 }
+
+#[test]
+fn the_network_alone_reads_only_the_rtt_file() {
+    let mut s = Scenario {
+        path: "only-on-the-plant.csv".into(),
+        key_file: Some("only-on-the-plant.key".into()),
+        ..Scenario::default()
+    };
+    s.network.rtt = RttSpec::Trace("t.txt".into());
+    let mut read = |name: &str| -> Result<Vec<u8>, String> {
+        match name {
+            "t.txt" => Ok(b"0.25\n".to_vec()),
+            other => Err(format!("{other} is not on this host")),
+        }
+    };
+    let net = NetworkConfig::from_scenario(&s, &mut read).unwrap();
+    assert_eq!(net.rtt_model().unwrap().next_rtt(), 0.25);
+    assert!(Resolved::new(s, &mut read).is_err());
+}
+
+#[test]
+fn an_endpoint_does_not_need_the_rtt_file() {
+    let mut s = Scenario::default();
+    s.network.rtt = RttSpec::Hist("only-on-the-proxy.csv".into());
+    assert!(Resolved::endpoint(s.clone(), &mut no_files).is_ok());
+    let e = Resolved::new(s, &mut no_files).unwrap_err().0;
+    assert!(e.contains("only-on-the-proxy.csv"), "{e}");
+}
