@@ -12,9 +12,12 @@
 //! wake-up does not wait for an ordinary process's time slice. The async caller only waits
 //! for shutdown; the thread sees it within [`MAX_WAIT`].
 //!
-//! Figures in the [`ControllerReport`]: `handling`, from the core taking a datagram to the
-//! `sendmmsg` that handed its reply to the kernel; `wake`, from the kernel's arrival stamp
-//! (`SO_TIMESTAMPNS`) of a datagram to the core taking it (this process's wake-up).
+//! Figures in the [`ControllerReport`]: `arrival_to_send`, from the kernel's arrival stamp
+//! (`SO_TIMESTAMPNS`) of a datagram to the `sendmmsg` that handed its reply to the kernel
+//! (the controller's whole share of a loop: time in the socket buffer, the wake-up, the
+//! datagrams ahead of it in the batch, the core and the send); and two of its components:
+//! `wake`, from the arrival stamp to the core taking the datagram out of its batch, and
+//! `handling`, from the core taking it to the `sendmmsg`.
 
 use common::controller_core::{ControllerConfig, ControllerCore, ControllerCounters};
 use common::reservoir::Reservoir;
@@ -34,8 +37,14 @@ use std::time::{Duration, Instant};
 pub struct ControllerReport {
     pub counters: ControllerCounters,
     pub sessions_at_end: usize,
-    /// Time from datagram received to reply handed to the socket (s).
+    /// Time from the core taking a datagram out of its batch to its reply handed to the
+    /// socket (s): a component of `arrival_to_send`, without the time in the socket buffer
+    /// or behind earlier datagrams of the batch.
     pub handling: Summary,
+    /// Time from the kernel's arrival stamp of a datagram to its reply handed to the socket
+    /// (`sendmmsg` returned) (s): what the controller adds to a loop (empty where the kernel
+    /// gives no stamps).
+    pub arrival_to_send: Summary,
     /// Time from the kernel's arrival stamp to the core taking the datagram (s): the
     /// controller's wake-up (empty where the kernel gives no stamps).
     pub wake: Summary,
@@ -152,9 +161,11 @@ fn serve(
     // Exact moments, quantiles from a bounded sample: memory stays flat on long runs.
     let mut handling = Reservoir::default();
     let mut wake = Reservoir::default();
+    let mut arrival_to_send = Reservoir::default();
     let mut send_errors = 0u64;
     let mut recv_errors = 0u64;
-    let mut group: Vec<Instant> = Vec::with_capacity(SEND_EVERY);
+    // The datagrams whose replies wait for the next flush: taken at, kernel stamp.
+    let mut group: Vec<(Instant, Option<i128>)> = Vec::with_capacity(SEND_EVERY);
     // The core's timers (a scan over the sessions) are looked at once per MAX_WAIT.
     let mut next_timer_check = 0.0;
     while !stop.load(Ordering::Relaxed) {
@@ -177,8 +188,9 @@ fn serve(
             traffic.fetch_add(n as u64, Ordering::Relaxed);
         }
         for j in 0..n {
-            group.push(Instant::now());
+            let taken = Instant::now();
             let d = rx.get(j);
+            group.push((taken, d.stamp_ns));
             if let Some(age) = mmsg::stamp_age(d.stamp_ns, mmsg::realtime_ns()) {
                 wake.push(age);
             }
@@ -209,8 +221,12 @@ fn serve(
             if group.len() == SEND_EVERY || j + 1 == n {
                 send_errors += flush(fd, &mut tx);
                 let sent = Instant::now();
-                for t_in in group.drain(..) {
+                let sent_rt = mmsg::realtime_ns();
+                for (t_in, stamp) in group.drain(..) {
                     handling.push((sent - t_in).as_secs_f64());
+                    if let Some(age) = mmsg::stamp_age(stamp, sent_rt) {
+                        arrival_to_send.push(age);
+                    }
                 }
             }
         }
@@ -227,6 +243,7 @@ fn serve(
         sessions_at_end: core.sessions(),
         handling: handling.summary(),
         wake: wake.summary(),
+        arrival_to_send: arrival_to_send.summary(),
         send_errors,
         recv_errors,
         realtime,
@@ -353,6 +370,14 @@ mod tests {
             "every datagram carried a kernel stamp"
         );
         assert!(report.wake.min >= 0.0);
+        assert_eq!(
+            report.arrival_to_send.count, 4,
+            "every stamped datagram is timed to its reply's send"
+        );
+        // Each datagram's arrival-to-send contains its wake-up (read earlier on the same
+        // clock).
+        assert!(report.arrival_to_send.max >= report.wake.max);
+        assert!(report.arrival_to_send.mean >= report.wake.mean);
         assert!(!report.realtime);
     }
 }

@@ -87,6 +87,7 @@ fn real_main(cli: Cli) -> anyhow::Result<()> {
         received = report.counters.received,
         replies = report.counters.replies,
         dropped = report.counters.drops.total(),
+        arrival_to_send_p99_us = report.arrival_to_send.p99 * 1e6,
         handling_p99_us = report.handling.p99 * 1e6,
         "controller stopped"
     );
