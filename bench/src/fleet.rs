@@ -1,7 +1,10 @@
 //! Benchmark 5: fleet scale. One real `controller` process serves `plant --fleet N
 //! --fleet-sockets K` (one process, N plants, each its own session, over K shared sockets
-//! with batched I/O) at T = 10 ms with no delay. The
-//! controller's report gives the handling time (datagram received to reply sent) p99.
+//! with batched I/O) at T = 10 ms with no delay. The verdict judges the controller's
+//! `arrival_to_send` p99 (its report: from each datagram's kernel arrival stamp to its
+//! reply handed to `sendmmsg`, so time in the socket buffer and behind earlier datagrams of
+//! a batch counts); the handling time (the core taking the datagram to the send) and the
+//! wake-up are printed beside it as its components.
 //! Loss is counted per direction from both ends' counters: samples the plants sent minus
 //! datagrams the controller received, and replies the controller sent minus commands the
 //! plants received (applied or dropped), each less at most one in flight per plant at the
@@ -15,8 +18,7 @@ use std::process::Command;
 
 struct Point {
     n: usize,
-    p99: f64,
-    p50: f64,
+    times: util::ControllerTimes,
     resends: u64,
     lost_up: i64,
     lost_down: i64,
@@ -74,8 +76,8 @@ fn one(
     util::terminate(&mut ctrl.child)?;
     let r = util::read_json(&rep)?;
     let s = util::read_json(&sum)?;
-    let p99 = r["handling"]["p99"].as_f64().unwrap_or(f64::NAN);
-    let p50 = r["handling"]["p50"].as_f64().unwrap_or(f64::NAN);
+    let times = util::ControllerTimes::from_report(&r);
+    let p99 = times.arrival_p99;
     let resends = s["resends"].as_u64().unwrap_or(u64::MAX);
     let samples = s["samples"].as_i64().unwrap_or(0);
     let got = s["commands_applied"].as_i64().unwrap_or(0) + s["dropped"].as_i64().unwrap_or(0);
@@ -91,8 +93,7 @@ fn one(
         .map_or(0, |m| m.values().filter_map(|v| v.as_u64()).sum());
     Ok(Point {
         n,
-        p99,
-        p50,
+        times,
         resends,
         lost_up,
         lost_down,
@@ -111,9 +112,9 @@ pub fn run(sizes: &[usize], secs: f64) -> anyhow::Result<Vec<Row>> {
     let base_n = 1000.min(sizes.iter().copied().max().unwrap_or(1));
     let base = one(base_n, secs, &dir, None)?;
     let base_text = format!(
-        "one socket per plant, N = {base_n}: {:.0} pkt/s in, p99 {}, lost {}/{}",
+        "one socket per plant, N = {base_n}: {:.0} pkt/s in, arrival to send p99 {}, lost {}/{}",
         base.pps,
-        us(base.p99),
+        us(base.times.arrival_p99),
         base.lost_up,
         base.lost_down
     );
@@ -126,13 +127,15 @@ pub fn run(sizes: &[usize], secs: f64) -> anyhow::Result<Vec<Row>> {
         }
         rows.push(
             Row::new(
-                &format!("5. fleet N = {n} ({SOCKETS} sockets): controller handling p99"),
+                &format!(
+                    "5. fleet N = {n} ({SOCKETS} sockets): controller arrival-to-send p99 \
+                     (kernel arrival stamp to reply sent)"
+                ),
                 "<= 200 us, no loss or rejection, >= 90 % of 100 N pkt/s",
                 format!(
-                    "{} (p50 {}), {:.0} pkt/s in (of {}), lost up/down {}/{}, rejected by the \
+                    "{}, {:.0} pkt/s in (of {}), lost up/down {}/{}, rejected by the \
                      controller {}, {} resends",
-                    us(p.p99),
-                    us(p.p50),
+                    p.times.describe(),
                     p.pps,
                     100 * n,
                     p.lost_up,

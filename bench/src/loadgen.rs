@@ -3,7 +3,10 @@
 //! sockets; the controller keys sessions by (address, plant id)), stop-and-wait each, ticks
 //! every T = 10 ms staggered over the period, so the controller sees the same ~100 N
 //! sensor packets per second a fleet of real plants would send. This isolates what one
-//! controller process can serve from what one load process can simulate.
+//! controller process can serve from what one load process can simulate. The verdict
+//! judges the controller's `arrival_to_send` p99 (kernel arrival stamp to reply handed to
+//! `sendmmsg`); its handling time and wake-up are printed beside it, the loop RTT the load
+//! tool measured as the baseline.
 
 use crate::util::{self, us, Row};
 use common::geom::{Command as Cmd, Pose};
@@ -171,8 +174,8 @@ pub fn run(sizes: &[usize], secs: f64) -> anyhow::Result<Vec<Row>> {
         let load = drive(ctrl.addr, n, 0.010, secs)?;
         util::terminate(&mut ctrl.child)?;
         let r = util::read_json(&rep)?;
-        let p99 = r["handling"]["p99"].as_f64().unwrap_or(f64::NAN);
-        let p50 = r["handling"]["p50"].as_f64().unwrap_or(f64::NAN);
+        let times = util::ControllerTimes::from_report(&r);
+        let p99 = times.arrival_p99;
         let lost = load.sent - load.answered;
         let rate = load.sent as f64 / secs;
         let holds = p99 <= 200e-6 && lost == 0 && rate >= 0.9 * 100.0 * n as f64;
@@ -181,12 +184,14 @@ pub fn run(sizes: &[usize], secs: f64) -> anyhow::Result<Vec<Row>> {
         }
         rows.push(
             Row::new(
-                &format!("5b. controller, N = {n} synthetic plants (bench load tool)"),
+                &format!(
+                    "5b. controller, N = {n} synthetic plants (bench load tool): arrival-to-send \
+                     p99 (kernel arrival stamp to reply sent)"
+                ),
                 "<= 200 us, no loss",
                 format!(
-                    "handling p99 {} (p50 {}), {rate:.0} pkt/s (of {}), {lost} lost",
-                    us(p99),
-                    us(p50),
+                    "{}, {rate:.0} pkt/s (of {}), {lost} lost",
+                    times.describe(),
                     100 * n
                 ),
                 format!("loop RTT p50 {}", us(util::quantile(&load.loop_rtt, 0.5))),

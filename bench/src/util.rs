@@ -65,17 +65,37 @@ pub fn bin(name: &str) -> PathBuf {
 /// The `netem-proxy` binary the benchmarks run: `$BENCH_NETEM_PROXY` if set (to compare
 /// another build in the same conditions), else the sibling binary.
 pub fn proxy_bin() -> PathBuf {
-    std::env::var_os("BENCH_NETEM_PROXY")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| bin("netem-proxy"))
+    under_test("netem-proxy", "BENCH_NETEM_PROXY")
 }
 
 /// The `controller` binary the benchmarks run: `$BENCH_CONTROLLER` if set (another build,
 /// or a wrapper adding flags such as `--no-realtime`), else the sibling binary.
 pub fn controller_bin() -> PathBuf {
-    std::env::var_os("BENCH_CONTROLLER")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| bin("controller"))
+    under_test("controller", "BENCH_CONTROLLER")
+}
+
+/// The binaries under test this run used, one line each, in order of first use: printed
+/// above the result table ([`print_table`]).
+static UNDER_TEST: std::sync::Mutex<Vec<String>> = std::sync::Mutex::new(Vec::new());
+
+/// `$var` if set, else the sibling binary `name`; noted for the table's header.
+fn under_test(name: &str, var: &str) -> PathBuf {
+    let (path, from) = match std::env::var_os(var) {
+        Some(p) => (PathBuf::from(p), format!("from {var}")),
+        None => (bin(name), format!("the sibling binary; {var} unset")),
+    };
+    let line = format!("{name} under test: {} ({from})", path.display());
+    let mut seen = UNDER_TEST.lock().unwrap_or_else(|e| e.into_inner());
+    if !seen.contains(&line) {
+        eprintln!("bench: {line}");
+        seen.push(line);
+    }
+    path
+}
+
+/// The lines naming the binaries under test that this run used so far.
+pub fn under_test_lines() -> Vec<String> {
+    UNDER_TEST.lock().unwrap_or_else(|e| e.into_inner()).clone()
 }
 
 /// Build plant, controller and netem-proxy in our profile when cargo started us.
@@ -170,6 +190,43 @@ pub fn vm_hwm_kib(pid: u32) -> Option<u64> {
         .ok()
 }
 
+/// The controller's time figures from its `--report-json` (s; NaN where missing, e.g. no
+/// kernel stamps): `arrival_to_send` (kernel arrival stamp to the reply handed to
+/// `sendmmsg`, what the verdicts judge) and its components `wake` (arrival to the core
+/// taking the datagram) and `handling` (the core taking it to the send).
+pub struct ControllerTimes {
+    pub arrival_p50: f64,
+    pub arrival_p99: f64,
+    pub wake_p99: f64,
+    pub handling_p50: f64,
+    pub handling_p99: f64,
+}
+
+impl ControllerTimes {
+    pub fn from_report(r: &serde_json::Value) -> Self {
+        let get = |k: &str, q: &str| r[k][q].as_f64().unwrap_or(f64::NAN);
+        Self {
+            arrival_p50: get("arrival_to_send", "p50"),
+            arrival_p99: get("arrival_to_send", "p99"),
+            wake_p99: get("wake", "p99"),
+            handling_p50: get("handling", "p50"),
+            handling_p99: get("handling", "p99"),
+        }
+    }
+
+    /// The arrival-to-send figures, then their components.
+    pub fn describe(&self) -> String {
+        format!(
+            "arrival to send p99 {} (p50 {}; of which wake-up p99 {}, handling p99 {} / p50 {})",
+            us(self.arrival_p99),
+            us(self.arrival_p50),
+            us(self.wake_p99),
+            us(self.handling_p99),
+            us(self.handling_p50)
+        )
+    }
+}
+
 /// Quantile of unsorted data (sorts a copy).
 pub fn quantile(v: &[f64], q: f64) -> f64 {
     let mut s: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
@@ -237,8 +294,15 @@ pub fn us(s: f64) -> String {
     }
 }
 
-/// Print the rows as a markdown table.
+/// Print the rows as a markdown table, after one line per binary under test that the run
+/// used (its path, and whether `BENCH_NETEM_PROXY` / `BENCH_CONTROLLER` chose it).
 pub fn print_table(rows: &[Row]) {
+    for l in under_test_lines() {
+        println!("{l}  ");
+    }
+    if !under_test_lines().is_empty() {
+        println!();
+    }
     println!("| figure | target | measured | baseline (same run) | ratio | pass |");
     println!("|---|---|---|---|---|---|");
     for r in rows {

@@ -23,4 +23,8 @@ fn bench_smoke_runs_every_benchmark() {
     ] {
         assert!(stdout.contains(figure), "no '{figure}' line in:\n{stdout}");
     }
+    // The header names the binaries under test and where they came from.
+    for line in ["controller under test: ", "netem-proxy under test: "] {
+        assert!(stdout.contains(line), "no '{line}' line in:\n{stdout}");
+    }
 }
