@@ -1,54 +1,68 @@
-//! Benchmark 4: simulation speed. The Set-A run (builtin path, iSpace histogram, GSM) in
-//! virtual time with `common::sim::run_loop` over the same cores `ispace sim` uses:
-//! simulated seconds per wall second. Then the plant ODE alone, driven by the command
-//! sequence that run produced (piecewise constant between ticks, exported as CSV), by the
-//! Rust integrator and by SciPy `solve_ivp` (`bench/python/ugv_ivp.py`, same equations from
-//! `docs/UGV.md`): the speed ratio and the largest position difference. And the same run
-//! as one `ispace sim` process (`--fp-source reference`, the FP of the `gsm` preset used
-//! here), start-up, gain table and output files included, timed from outside.
+//! Benchmark 4: simulation speed. Set A as `docs/RESULTS.md` runs it, "A: iSpace delay,
+//! GSM (2-D)": the default scenario of `ispace sim` (`Scenario::default()`: builtin `ispace`
+//! path, Ana2, iSpace histogram, GSM with the measured-speed FP, seed 1), in virtual time
+//! with `common::sim::run_loop_net` over the same cores and the same network core
+//! `ispace sim` uses: simulated seconds per wall second. Then the plant ODE alone, driven
+//! by the command sequence that run produced (piecewise constant between ticks, exported as
+//! CSV), by the Rust integrator and by SciPy `solve_ivp` (`bench/python/ugv_ivp.py`, same
+//! equations from `docs/UGV.md`): the speed ratio, and the largest position difference,
+//! which must stay below [`MAX_SCIPY_DIFF_M`]. And the same run as one `ispace sim`
+//! process (no options but the seed and the output folder), start-up, gain table and
+//! output files included, timed from outside.
 
 use crate::util::{self, Row};
 use anyhow::{bail, Context};
-use common::controller_core::{ControllerConfig, ControllerCore, TrackerKind};
+use common::controller_core::ControllerCore;
 use common::geom::Command as Cmd;
-use common::gsm::GsmConfig;
-use common::path::Path;
-use common::plant_core::{PlantConfig, PlantCore};
-use common::rtt::{RttModel, RttPairing, RttSpec, SplitPolicy};
-use common::tracker::QcParams;
-use common::ugv::{Ugv, UgvParams};
+use common::plant_core::PlantCore;
+use common::proxy_core::{ProxyCore, ProxyCoreConfig};
+use common::rtt::RttPairing;
+use common::scenario::{Resolved, Scenario};
+use common::ugv::Ugv;
 use std::io::Write;
-use std::sync::Arc;
 use std::time::Instant;
 
 /// The command held at each tick: `(t, command)`.
 type Commands = Vec<(f64, Cmd)>;
 
-/// One Set-A run: (simulated s, wall s, the command held at each tick).
-fn set_a(seed: u64) -> anyhow::Result<(f64, f64, Commands)> {
-    let path = Path::builtin("ispace")?;
-    let p = UgvParams::ana2();
-    let mut ctrl: ControllerCore<u32> = ControllerCore::new(ControllerConfig {
-        path: Arc::new(path.clone()),
-        tracker: TrackerKind::Qc(QcParams::chapter5()),
-        gsm: GsmConfig::preset("gsm")?,
-        wheel_radius: p.r,
-        half_track: p.b1,
-        goal_radius: 0.05,
-        max_sessions: 16,
-        session_idle: 30.0,
-    });
-    let mut plant = PlantCore::new(PlantConfig::default(), p, path);
-    let model = RttModel::new(&RttSpec::BuiltinIspace, None, seed, 0.0)?;
-    let mut imp: RttPairing<u32> = RttPairing::new(model, SplitPolicy::Uplink);
+/// Largest position difference (m) between the Rust and the SciPy integration of the same
+/// commands for the SciPy row to pass.
+pub const MAX_SCIPY_DIFF_M: f64 = 1e-6;
+
+/// What the rows call this run.
+const SET_A: &str =
+    "Set A (default `ispace sim`: ispace path, iSpace delay, GSM, measured-speed FP)";
+
+/// Set A: the default scenario, its files (none) resolved.
+fn set_a_scenario() -> anyhow::Result<Resolved> {
+    Resolved::new(Scenario::default(), &mut |f: &str| {
+        Err(format!("the default scenario reads no file ({f})"))
+    })
+    .map_err(|e| anyhow::anyhow!("the default scenario: {e}"))
+}
+
+/// One Set-A run as `ispace sim` runs it: (simulated s, wall s of the loop, the command
+/// held at each tick).
+fn set_a(scenario: &Resolved) -> anyhow::Result<(f64, f64, Commands)> {
+    let net = scenario.network_config();
+    let model = net.rtt_model().map_err(|e| anyhow::anyhow!("{e}"))?;
+    let mut plant = PlantCore::new(
+        scenario.plant_config(),
+        scenario.robot.clone(),
+        (*scenario.path).clone(),
+    );
+    let mut ctrl: ControllerCore<u32> = ControllerCore::new(scenario.controller_config());
+    let core = ProxyCoreConfig {
+        queue: net.queue,
+        ..ProxyCoreConfig::default()
+    };
+    let pairing = RttPairing::new(model, net.split);
+    let mut net = ProxyCore::new(core, net.impairments(), pairing);
     let mut cmds = Vec::with_capacity(4096);
     let t0 = Instant::now();
-    common::sim::run_loop(
-        &mut plant,
-        &mut ctrl,
-        |dir| Some(imp.delay_for(&0, dir).delay),
-        |row| cmds.push((row.t, row.cmd)),
-    );
+    common::sim::run_loop_net(&mut plant, &mut ctrl, &mut net, |row| {
+        cmds.push((row.t, row.cmd))
+    });
     let wall = t0.elapsed().as_secs_f64();
     let s = plant.summary();
     if !s.reached_goal {
@@ -57,23 +71,15 @@ fn set_a(seed: u64) -> anyhow::Result<(f64, f64, Commands)> {
     Ok((s.j2, wall, cmds))
 }
 
-/// The Set-A run as one `ispace sim` process, timed from spawn to exit, output files in
-/// `dir`: (simulated s, wall s).
+/// The Set-A run as one `ispace sim` process (the default scenario), timed from spawn to
+/// exit, output files in `dir`: (simulated s, wall s).
 fn process(dir: &std::path::Path) -> anyhow::Result<(f64, f64)> {
     let out = dir.join("ispace-sim");
     let mut cmd = std::process::Command::new(util::bin("ispace"));
-    cmd.args([
-        "sim",
-        "--quiet",
-        "--fp-source",
-        "reference",
-        "--seed",
-        "1",
-        "--out",
-    ])
-    .arg(&out)
-    .env("RUST_LOG", "warn")
-    .stdout(std::process::Stdio::null());
+    cmd.args(["sim", "--quiet", "--seed", "1", "--out"])
+        .arg(&out)
+        .env("RUST_LOG", "warn")
+        .stdout(std::process::Stdio::null());
     let t0 = Instant::now();
     let status = cmd.status().context("running ispace sim")?;
     let wall = t0.elapsed().as_secs_f64();
@@ -85,10 +91,10 @@ fn process(dir: &std::path::Path) -> anyhow::Result<(f64, f64)> {
     Ok((j2, wall))
 }
 
-/// Replay a tick-wise command sequence on the Rust model: poses at every tick.
-fn replay(cmds: &[(f64, Cmd)]) -> anyhow::Result<Vec<[f64; 4]>> {
-    let path = Path::builtin("ispace")?;
-    let mut u = Ugv::new(UgvParams::ana2(), path.start_pose());
+/// Replay a tick-wise command sequence on the Rust model of the scenario's robot, from its
+/// path's start pose: poses at every tick.
+fn replay(scenario: &Resolved, cmds: &[(f64, Cmd)]) -> Vec<[f64; 4]> {
+    let mut u = Ugv::new(scenario.robot.clone(), scenario.path.start_pose());
     let mut out = Vec::with_capacity(cmds.len());
     let pose = |u: &Ugv, t: f64| {
         let p = u.pose();
@@ -100,14 +106,15 @@ fn replay(cmds: &[(f64, Cmd)]) -> anyhow::Result<Vec<[f64; 4]>> {
         u.step(w[1].0 - w[0].0);
         out.push(pose(&u, w[1].0));
     }
-    Ok(out)
+    out
 }
 
 pub fn run(repeats: usize, with_python: bool) -> anyhow::Result<Vec<Row>> {
+    let scenario = set_a_scenario()?;
     let mut walls = Vec::new();
     let (mut sim_s, mut cmds) = (0.0, Vec::new());
     for _ in 0..repeats.max(1) {
-        let (s, w, c) = set_a(1)?;
+        let (s, w, c) = set_a(&scenario)?;
         walls.push(w);
         sim_s = s;
         cmds = c;
@@ -115,7 +122,7 @@ pub fn run(repeats: usize, with_python: bool) -> anyhow::Result<Vec<Row>> {
     let wall = util::quantile(&walls, 0.5);
     let speed = sim_s / wall;
     let mut rows = vec![Row::new(
-        "4. simulation speed, Set A (10-state model, GSM, iSpace delay)",
+        &format!("4. simulation speed, {SET_A}, 10-state model"),
         ">= 2000x, run <= 10 ms",
         format!(
             "{speed:.0}x ({:.2} ms for {sim_s:.2} s simulated, median of {})",
@@ -143,7 +150,8 @@ pub fn run(repeats: usize, with_python: bool) -> anyhow::Result<Vec<Row>> {
     let proc_speed = proc_sim_s / proc_wall;
     rows.push(
         Row::new(
-            "4. one `ispace sim` process, start-up and outputs included (same run)",
+            "4. one `ispace sim` process (default scenario, Set A), start-up and outputs \
+             included (same run)",
             ">= 1000x",
             format!(
                 "{proc_speed:.0}x ({:.2} ms, median of {})",
@@ -160,7 +168,7 @@ pub fn run(repeats: usize, with_python: bool) -> anyhow::Result<Vec<Row>> {
     let mut rust = Vec::new();
     let reps = 20;
     for _ in 0..reps {
-        rust = replay(&cmds)?;
+        rust = replay(&scenario, &cmds);
     }
     let rust_wall = t0.elapsed().as_secs_f64() / reps as f64;
     if !with_python {
@@ -180,10 +188,10 @@ pub fn run(repeats: usize, with_python: bool) -> anyhow::Result<Vec<Row>> {
     }
     f.flush()?;
     let params = dir.join("params.json");
-    let start = Path::builtin("ispace")?.start_pose();
+    let start = scenario.path.start_pose();
     std::fs::write(
         &params,
-        serde_json::json!({"params": UgvParams::ana2(), "pose": [start.x, start.y, start.phi]})
+        serde_json::json!({"params": scenario.robot, "pose": [start.x, start.y, start.phi]})
             .to_string(),
     )?;
     let out = dir.join("scipy.csv");
@@ -206,28 +214,40 @@ pub fn run(repeats: usize, with_python: bool) -> anyhow::Result<Vec<Row>> {
         .context("wall_s line")?
         .trim()
         .parse()?;
+    // The largest position difference over every tick; a tick SciPy did not give (or gave
+    // unreadable) counts as a difference of infinity.
     let mut maxd: f64 = 0.0;
     let text = std::fs::read_to_string(&out)?;
+    let mut compared = 0usize;
     for (l, r) in text.lines().skip(1).zip(rust.iter()) {
         let v: Vec<f64> = l.split(',').filter_map(|x| x.parse().ok()).collect();
-        if v.len() >= 3 {
-            maxd = maxd.max(((v[1] - r[1]).powi(2) + (v[2] - r[2]).powi(2)).sqrt());
-        }
+        let d = if v.len() >= 3 {
+            ((v[1] - r[1]).powi(2) + (v[2] - r[2]).powi(2)).sqrt()
+        } else {
+            f64::INFINITY
+        };
+        maxd = maxd.max(if d.is_nan() { f64::INFINITY } else { d });
+        compared += 1;
+    }
+    if compared < rust.len() {
+        maxd = f64::INFINITY;
     }
     let ratio = py_wall / rust_wall;
     rows.push(
         Row::new(
             "4. ODE on the same commands: Rust vs SciPy solve_ivp (Radau)",
-            "ratio >= 100",
+            "ratio >= 100, largest position difference < 1e-6 m",
             format!(
-                "Rust {:.2} ms; largest position difference {:.2e} m",
+                "Rust {:.2} ms; largest position difference {:.2e} m over {compared} of {} \
+                 ticks",
                 rust_wall * 1e3,
-                maxd
+                maxd,
+                rust.len()
             ),
             format!("SciPy {:.0} ms", py_wall * 1e3),
         )
         .ratio(ratio)
-        .pass(ratio >= 100.0),
+        .pass(ratio >= 100.0 && maxd < MAX_SCIPY_DIFF_M),
     );
     Ok(rows)
 }
