@@ -3,7 +3,8 @@
 //! `controller`. From the plants' own RTT measurements: the KS distance to the target
 //! histogram, and the latency the runtime adds (plant-observed RTT minus the delay the proxy
 //! recorded for that sample; the plant whose RTT sequence matches a proxy flow's delays is
-//! that flow). Baseline: a raw UDP ping-pong on loopback with an echo process; beside it
+//! that flow; the added-latency rows pass only if every plant is matched, and print the
+//! unmatched count). Baseline: a raw UDP ping-pong on loopback with an echo process; beside it
 //! the same ping-pong through `netem-proxy --rtt const:0` (the proxy's own share of the
 //! added latency), interleaved with the raw one.
 
@@ -161,6 +162,16 @@ pub fn run(plants: usize, secs: f64, period: f64) -> anyhow::Result<Vec<Row>> {
             _ => unmatched += 1,
         }
     }
+    // Every plant must be matched: an unmatched plant's loops are missing from the
+    // added-latency figures, so they could hide exactly the loops that went wrong.
+    // A plant missing from the fleet's summary counts as unmatched.
+    let plants_seen = fleet["per_plant"].as_array().map_or(0, |a| a.len());
+    unmatched += plants.saturating_sub(plants_seen);
+    let all_matched = unmatched == 0;
+    let matched_text = format!(
+        "{unmatched} of {plants} plants unmatched (a plant is matched when the median \
+         of its first RTTs' differences to a proxy flow's delays is under 2 ms)"
+    );
     let model = RttModel::new(&RttSpec::BuiltinIspace, None, 0, 0.0)?;
     let hist = model.histogram().context("histogram")?;
     let d_obs = ks(&all_rtts, |x| hist.cdf(x));
@@ -188,10 +199,10 @@ pub fn run(plants: usize, secs: f64, period: f64) -> anyhow::Result<Vec<Row>> {
         .pass(d_obs <= 0.03 && all_rtts.len() >= 2000),
         Row::new(
             "2. runtime-added latency p50 (RTT - injected)",
-            "<= 50 us",
+            "<= 50 us, every plant matched",
             format!(
-                "{} ({spread}; {} loops matched, {unmatched} plants unmatched; the plant's \
-                 own sample-to-send p50 {})",
+                "{} ({spread}; {} loops matched, {matched_text}; the plant's own \
+                 sample-to-send p50 {})",
                 us(a50),
                 added.len(),
                 us(to_send)
@@ -205,11 +216,11 @@ pub fn run(plants: usize, secs: f64, period: f64) -> anyhow::Result<Vec<Row>> {
             ),
         )
         .ratio(a50 / p50)
-        .pass(a50 <= 50e-6),
+        .pass(a50 <= 50e-6 && all_matched),
         Row::new(
             "2. runtime-added latency p99",
-            "<= 300 us",
-            us(a99),
+            "<= 300 us, every plant matched",
+            format!("{} ({unmatched} of {plants} plants unmatched)", us(a99)),
             format!(
                 "raw UDP ping-pong: {}; paced like the loop: {}",
                 us(p99),
@@ -217,7 +228,7 @@ pub fn run(plants: usize, secs: f64, period: f64) -> anyhow::Result<Vec<Row>> {
             ),
         )
         .ratio(a99 / p99)
-        .pass(a99 <= 300e-6),
+        .pass(a99 <= 300e-6 && all_matched),
         Row::new(
             "2. of which the proxy: ping-pong through netem-proxy --rtt const:0, minus raw",
             "p50 <= 50 us, p99 <= 300 us",
