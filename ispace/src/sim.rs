@@ -161,13 +161,44 @@ mod tests {
 
     #[test]
     fn the_initial_resend_timeout_is_the_flag() {
-        // The first sample's RTT under iSpace delay + 0.35 s is about 0.6 s: a 0.1 s initial
-        // timeout resends before it is answered, the default 1 s does not.
-        let quick = sim(&["--extra-delay", "0.35", "--resend-initial", "0.1"]);
+        // The first sample's RTT under iSpace delay + 0.35 s is about 0.6 s, and the
+        // timeout stays `--resend-initial` until it is answered: the first sample is resent
+        // once per timeout that passes before its answer lands (0.1 s: at 0.1 .. 0.5 s;
+        // 0.2 s: at 0.2, 0.4 s; 0.3 s: at 0.3 s), the default 1 s not at all. The late
+        // answer is still applied. Exact counts: the run is deterministic for the seed
+        // (docs/RELIABILITY.md, "Initial resend timeout").
+        let mut j = Vec::new();
+        for (initial, resends) in [("0.1", 5), ("0.2", 2), ("0.3", 1), ("1", 0)] {
+            let o = sim(&["--extra-delay", "0.35", "--resend-initial", initial]);
+            assert!(o.summary.reached_goal, "{initial}: {:?}", o.summary);
+            assert_eq!(o.summary.resends, resends, "{initial}: {:?}", o.summary);
+            j.push(o.summary.j);
+        }
+        // The resends' samples answered late cost J: the 1 s default is the cheapest.
+        assert!(j[0] > j[3] && j[1] > j[3] && j[2] > j[3], "{j:?}");
         let default = sim(&["--extra-delay", "0.35"]);
-        assert!(quick.summary.reached_goal && default.summary.reached_goal);
-        assert!(quick.summary.resends > 0, "{:?}", quick.summary);
         assert_eq!(default.summary.resends, 0, "{:?}", default.summary);
         assert!(scenario(&["--resend-initial".into(), "0".into()]).is_err());
+    }
+
+    #[test]
+    fn under_loss_every_rtt_is_one_round_trip_of_the_answered_sample() {
+        // A constant 0.2 s RTT and 20 % loss: a resend is a fresh sample timed from its own
+        // send, so in virtual time every RTT is the 0.2 s exactly, however many resends.
+        let o = sim(&[
+            "--rtt",
+            "const:0.2",
+            "--loss",
+            "0.2",
+            "--path",
+            "turn90",
+            "--seed",
+            "2",
+        ]);
+        let s = &o.summary;
+        assert!(s.reached_goal, "{s:?}");
+        assert_eq!(s.resends, 14, "{s:?}");
+        assert!((s.rtt_min_s - 0.2).abs() < 1e-9, "{s:?}");
+        assert!((s.rtt_max_s - 0.2).abs() < 1e-9, "{s:?}");
     }
 }
