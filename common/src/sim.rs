@@ -176,16 +176,28 @@ mod tests {
     }
 
     #[test]
-    #[ignore = "prints Set A in virtual time"]
-    fn print_set_a() {
-        for extra in [0.0, 0.35] {
-            for mw in ["none", "gsm", "gs", "fp"] {
-                let s = run_model(mw, extra, 1);
-                eprintln!(
-                    "extra {extra} {mw:5}: goal {} J1 {:.4} J2 {:.2} J {:.2} rtt {:.4}",
-                    s.reached_goal, s.j1, s.j2, s.j, s.rtt_mean_s
-                );
-            }
+    fn set_a_in_virtual_time_keeps_its_figures() {
+        // Seed 1, the builtin iSpace law (+ 0.35 s). The unprotected runs are the rows of
+        // docs/RESULTS.md's virtual-time table; `fixtures::controller`'s GSM predicts with
+        // the reference command, the literal FP that RESULTS.md's "FP source" scores.
+        let expect = [
+            (0.0, "none", 25.70),
+            (0.0, "gsm", 4.33),
+            (0.0, "gs", 24.84),
+            (0.0, "fp", 5.37),
+            (0.35, "none", 289.67),
+            (0.35, "gsm", 3.82),
+            (0.35, "gs", 38.63),
+            (0.35, "fp", 21.21),
+        ];
+        for (extra, mw, j) in expect {
+            let s = run_model(mw, extra, 1);
+            assert!(s.reached_goal, "+{extra} s {mw}: {s:?}");
+            assert!(
+                (s.j - j).abs() <= 0.005,
+                "+{extra} s {mw}: J {} not {j}",
+                s.j
+            );
         }
     }
 

@@ -358,113 +358,99 @@ fn response_time_edge_cases() {
     assert!((step_response_time(&p, 0.5, -0.2) - response_time(&p, 0.5)).abs() < 1e-9);
 }
 
-/// Cost of simulated time, release mode (best of 5 rounds, the machine is shared):
-/// `cargo test -p common --release --lib ugv::tests::bench_step -- --ignored --nocapture`
-#[test]
-#[ignore]
-fn bench_step() {
-    use std::time::Instant;
-    let mut u = robot(UgvParams::ana2(), 0.0, Command::new(0.3, 0.0));
-    let (mut best_small, mut best_big) = (f64::INFINITY, f64::INFINITY);
-    for round in 0..5 {
-        // 20 s runs with a new command every 0.25 s, stepped at 1 ms (plant-like)
-        let runs = 10;
-        let start = Instant::now();
-        for run in 0..runs {
-            for k in 0..20_000 {
-                if k % 250 == 0 {
-                    let t = ((round * runs + run) * 20_000 + k) as f64 * 1e-3;
-                    u.set_command(Command::new(0.3 + 0.1 * t.sin(), 1.5 * (0.7 * t).cos()));
-                }
-                u.step(1e-3);
-            }
-        }
-        let per_s = start.elapsed().as_nanos() as f64 / (runs as f64 * 20.0);
-        best_small = best_small.min(per_s);
-        let start = Instant::now();
-        for _ in 0..runs {
-            u.step(20.0);
-        }
-        let per_s = start.elapsed().as_nanos() as f64 / (runs as f64 * 20.0);
-        best_big = best_big.min(per_s);
-    }
-    println!("ns per simulated second: {best_small:.0} (1 ms calls, command every 0.25 s)");
-    println!("ns per simulated second: {best_big:.0} (one 20 s call)");
-    println!(
-        "a 20 s run at 1 ms calls: {:.3} ms",
-        best_small * 20.0 / 1e6
+/// Within half a unit of the last digit docs/UGV.md prints `shown` with (`unit`).
+#[track_caller]
+fn shown(what: &str, x: f64, shown: f64, unit: f64) {
+    assert!(
+        (x - shown).abs() <= 0.5 * unit,
+        "{what}: {x} is not the documented {shown}"
     );
-    assert!(u.pose().is_finite());
 }
 
+/// The figures docs/UGV.md gives, re-measured to the digits it prints them with.
 #[test]
-#[ignore]
-fn print_figures() {
+fn the_figures_of_ugv_md() {
     let p = UgvParams::ana2();
-    println!("tau_m = {}", mechanical_time_constant(&p));
+    shown("tau_m", mechanical_time_constant(&p), 0.18449, 1e-5);
     let (kp, ki) = calibrate_pi(&p, T63_TARGET);
-    println!("calibrated kp = {kp:.10}, ki = {ki:.10}");
-    println!(
-        "t63 = {:.7}, t50 = {:.7}",
-        response_time(&p, 0.632),
-        response_time(&p, 0.5)
-    );
+    shown("kp", kp, 0.6438958999, 1e-10);
+    shown("ki", ki, 3.4902163557, 1e-10);
+    shown("t63", response_time(&p, 0.632), 0.27560, 1e-5);
+    shown("t50", response_time(&p, 0.5), 0.19114, 1e-5);
     let r = step_response(&p, 0.1, 1e-3, 3.0);
     let worst = r
         .iter()
         .map(|&(t, y)| (y - (1.0 - (-t / T63_TARGET).exp())).abs())
         .fold(0.0, f64::max);
     let peak = r.iter().map(|x| x.1).fold(0.0, f64::max);
-    println!("max |y - (1 - exp(-t/tau))| = {worst:.2e}, peak = {peak:.6}");
+    shown("max deviation from first order", worst, 9.7e-4, 1e-5);
+    assert!(peak < 1.0, "overshoot: peak {peak}");
+    shown("peak at 3 s", peak, 0.99998, 1e-5);
     let mut u = robot(p.clone(), 0.0, Command::new(1.0, 0.0));
     let mut vmax: f64 = 0.0;
     for _ in 0..3000 {
         u.step(1e-3);
         vmax = vmax.max(pi_voltages(&u)[0]);
     }
-    println!(
-        "1 m/s step: peak PI output {vmax:.3} V, v(3 s) = {:.6}",
-        u.body_velocity().v
-    );
+    shown("peak PI output of a 1 m/s step", vmax, 26.74, 0.01);
     let mut u = robot(p.clone(), 0.0, Command::new(5.0, 0.0));
     u.step(10.0);
-    println!("top speed at v_supply: {:.4} m/s", u.body_velocity().v);
+    shown("saturated top speed", u.body_velocity().v, 1.12, 0.01);
     let mut h = p.clone();
     h.kp = 0.45;
     h.ki = 4.5;
     let r = step_response(&h, 0.1, 1e-3, 3.0);
     let peak = r.iter().map(|x| x.1).fold(0.0, f64::max);
-    println!(
-        "hint gains 0.45/4.5: t63 = {:.4}, t50 = {:.4}, peak = {peak:.4}",
-        response_time(&h, 0.632),
-        response_time(&h, 0.5)
-    );
-    for m in [1.5, 1.5625, 5.0, 10.0, 15.5] {
-        println!(
-            "M = {m}: T_UGV = {:.4}",
-            response_time(&p.with_mass(m), 0.5)
+    shown("hand-tuned t63", response_time(&h, 0.632), 0.2593, 1e-4);
+    shown("hand-tuned t50", response_time(&h, 0.5), 0.1957, 1e-4);
+    shown("hand-tuned overshoot", peak - 1.0, 0.022, 1e-3);
+    for (m, t) in [
+        (1.5, 0.1909),
+        (1.5625, 0.1911),
+        (5.0, 0.2037),
+        (10.0, 0.2210),
+        (15.5, 0.2390),
+    ] {
+        shown(
+            &format!("T_UGV at M = {m}"),
+            response_time(&p.with_mass(m), 0.5),
+            t,
+            1e-4,
         );
     }
-    for k in [0.25e-3, 0.5e-3, 1.0e-3, 1.5e-3, 2.0e-3, 2.2179e-3] {
-        println!(
-            "K_m = {k}: T_UGV = {:.4}",
-            response_time(&p.with_motor_constant(k), 0.5)
+    for (k, t) in [
+        (0.25e-3, 0.7178),
+        (0.5e-3, 0.4476),
+        (1.0e-3, 0.2850),
+        (1.5e-3, 0.2256),
+        (2.0e-3, 0.1978),
+        (2.2179e-3, 0.1911),
+    ] {
+        let p = p.with_motor_constant(k);
+        shown(
+            &format!("T_UGV at K_m = {k}"),
+            response_time(&p, 0.5),
+            t,
+            1e-4,
         );
     }
-    // integrator error vs a 10 us reference
-    for h_test in [1e-3f64, 5e-4, 2e-4] {
+    // Integrator error (shipped: split + graded) against 10^5 steps of 10 us.
+    for (h_test, err) in [(1e-3f64, 4.2e-8), (5e-4, 5.7e-8), (2.5e-4, 1.9e-8)] {
         let mut a = robot(p.clone(), 0.1, Command::new(0.25, 1.5));
         let mut f = a.clone();
-        let n = (1.0 / h_test) as usize;
+        let n = (1.0 / h_test).round() as usize;
         for _ in 0..n {
             a.step(h_test);
         }
         for _ in 0..100_000 {
             f.step(1e-5);
         }
-        println!(
-            "h = {h_test}: max state error after 1 s = {:.3e}",
-            max_state_diff(&a.state, &f.state)
+        let e = max_state_diff(&a.state, &f.state);
+        shown(
+            &format!("state error after 1 s at h = {h_test}"),
+            e,
+            err,
+            1e-9,
         );
     }
 }
