@@ -30,6 +30,10 @@ pub struct Row {
     pub published: Option<[f64; 3]>,
 }
 
+/// The row of [`ROWS`] the default weights of J are normalised on (no delay, no
+/// middleware, the builtin path: `common::plant_core::DEFAULT_WEIGHTS`).
+pub const BASELINE: usize = 0;
+
 pub const ROWS: &[Row] = &[
     Row {
         set: "A",
@@ -322,9 +326,16 @@ pub fn main(args: Args) -> anyhow::Result<()> {
         } else {
             " (goal not reached in every seed)"
         };
+        // The default weights are normalised on the baseline run, so its J (ours and the
+        // dissertation's) is 1 by construction, not a reproduction.
+        let construction = if i == BASELINE && extra.is_empty() {
+            " (J = 1 by construction: the weights are normalised on this run)"
+        } else {
+            ""
+        };
         let _ = writeln!(
             md,
-            "| {} | {}{goal} | {j1:.4} | {j2:.2} | {j:.2} | {js:.2} | {} | {} | {} |",
+            "| {} | {}{goal}{construction} | {j1:.4} | {j2:.2} | {j:.2} | {js:.2} | {} | {} | {} |",
             r.set,
             r.label,
             pf(0, 4),
@@ -349,4 +360,16 @@ pub fn main(args: Args) -> anyhow::Result<()> {
     super::print(&md)?;
     super::print(&format!("output: {}\n", out.display()))?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_baseline_row_is_the_run_the_weights_are_normalised_on() {
+        let r = &ROWS[BASELINE];
+        assert_eq!(r.args, ["--rtt", "none", "--middleware", "none"]);
+        assert_eq!(r.published.map(|p| p[2]), Some(1.00));
+    }
 }

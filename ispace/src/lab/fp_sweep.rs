@@ -95,6 +95,17 @@ impl Job {
     }
 }
 
+/// A note for a summary row at delay `tau` whose runs without and with the FP gave `n`
+/// and `f` (J1, J2, reached): with no delay the FP predicts over nothing, so the two are one
+/// run, equal by construction.
+fn same_run(tau: f64, n: (f64, f64, bool), f: (f64, f64, bool)) -> &'static str {
+    if tau == 0.0 && n == f {
+        " (by construction: no delay to predict over)"
+    } else {
+        ""
+    }
+}
+
 fn run(job: &Job, fp_source: &str) -> anyhow::Result<(f64, f64, bool)> {
     let o = crate::sim::simulate(&resolve(job_scenario(job, fp_source)?)?, |_| {})?;
     Ok((o.summary.j1, o.summary.j2, o.summary.reached_goal))
@@ -161,8 +172,12 @@ pub fn main(a: Args) -> anyhow::Result<()> {
         if let (Some(n), Some(f)) = (n, f) {
             let _ = writeln!(
                 md,
-                "| {t} | {:.4} | {:.2} | {:.4} | {:.2} |",
-                n.0, n.1, f.0, f.1
+                "| {t}{} | {:.4} | {:.2} | {:.4} | {:.2} |",
+                same_run(t, n, f),
+                n.0,
+                n.1,
+                f.0,
+                f.1
             );
         }
     }
@@ -288,8 +303,12 @@ pub fn response_main(a: RtArgs) -> anyhow::Result<()> {
             if let (Some(n), Some(f)) = (n, f) {
                 let _ = writeln!(
                     md,
-                    "| {km} | {tu_k:.3} | {tau} | {:.4} | {:.2} | {:.4} | {:.2} |",
-                    n.0, n.1, f.0, f.1
+                    "| {km} | {tu_k:.3} | {tau}{} | {:.4} | {:.2} | {:.4} | {:.2} |",
+                    same_run(tau, n, f),
+                    n.0,
+                    n.1,
+                    f.0,
+                    f.1
                 );
                 for (fp, r) in [(false, n), (true, f)] {
                     let _ = writeln!(

@@ -199,6 +199,12 @@ pub fn main(a: Args) -> anyhow::Result<()> {
     );
     let mut csv = String::from("r_path,s_ugv,d0_star,lagged\n");
     let lag_title = match lag {
+        // The default tau is the 63.2 % time the model's PI gains are calibrated to.
+        Some(l) if a.tau_lag.is_none() => format!(
+            "with the speed lag (T {} s, tau {:.4} s, by construction: the UGV model's PI is \
+             calibrated to it)",
+            l.period, l.tau
+        ),
         Some(l) => format!("with the speed lag (T {} s, tau {:.4} s)", l.period, l.tau),
         None => "ideal map (no speed lag)".into(),
     };
