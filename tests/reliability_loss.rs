@@ -74,9 +74,12 @@ fn rtts_measured_under_loss_never_include_a_resend_wait() {
     let max = s["rtt_max_s"].as_f64().unwrap();
     let p50 = s["rtt_p50_s"].as_f64().unwrap();
     assert!(min >= 0.2 && (p50 - 0.2).abs() < 0.01, "{s}");
-    // Had the plant timed a resent sample from its first send, every resend would leave an
-    // RTT of at least 0.45 s. A host stall of this loaded VM can stretch one real round trip
-    // that far too (0.92 s was seen once), so count: long RTTs must be far fewer than resends.
+    // Had the plant timed a resent sample from its first send, each answered run of resends
+    // would leave an RTT of at least 0.45 s: about 0.64 per resend (a resend is answered
+    // with probability 0.8^2). A host stall of this loaded VM can stretch one real round
+    // trip that far too (0.92 s was seen once), so count: long RTTs must be fewer than half
+    // the resends (docs/RELIABILITY.md). In virtual time, without stalls, every RTT is the
+    // 0.2 s (`ispace`: under_loss_every_rtt_is_one_round_trip_of_the_answered_sample).
     let csv = std::fs::read_to_string(dir.join("trajectory.csv")).unwrap();
     let mut rtts: Vec<f64> = csv
         .lines()
