@@ -47,14 +47,31 @@ fn plant_reaches_controller_on_other_loopback_addresses_through_the_proxy() {
     assert!(controller.terminate().success());
 }
 
+/// Each bad value reaches the check it is about (the scenario validator, the path and robot
+/// loaders, the middleware parser) and its own message is the one line: a value clap
+/// rejected first (`--period -1` read as a flag) would give a different line.
 #[test]
 fn bad_configuration_exits_with_code_2_and_one_line() {
-    for (bin, args) in [
-        ("controller", vec!["--path", "/nonexistent/path.toml"]),
-        ("controller", vec!["--middleware", "bogus"]),
+    for (bin, args, expected) in [
+        (
+            "controller",
+            vec!["--path", "/nonexistent/path.toml"],
+            "controller: error: scenario: --path /nonexistent/path.toml: not a builtin path and unreadable",
+        ),
+        (
+            "controller",
+            vec!["--middleware", "bogus"],
+            "controller: error: invalid value 'bogus' for '--middleware <MIDDLEWARE>': unknown middleware `bogus`",
+        ),
         (
             "plant",
             vec!["--controller", "127.0.0.1:9", "--period", "-1"],
+            "plant: error: scenario: --period (plant.period): -1 must be in (0, 1] s",
+        ),
+        (
+            "plant",
+            vec!["--controller", "127.0.0.1:9", "--period=-1"],
+            "plant: error: scenario: --period (plant.period): -1 must be in (0, 1] s",
         ),
         (
             "plant",
@@ -64,10 +81,14 @@ fn bad_configuration_exits_with_code_2_and_one_line() {
                 "--robot",
                 "/nonexistent.toml",
             ],
+            "plant: error: scenario: --robot /nonexistent.toml: No such file or directory",
         ),
     ] {
         let line = config_error_line(bin, &args);
-        assert!(line.contains("error"), "{line}");
+        assert!(
+            line.starts_with(expected),
+            "{bin} {args:?}: '{line}' is not '{expected}...'"
+        );
     }
 }
 

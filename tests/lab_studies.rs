@@ -312,11 +312,18 @@ fn tune_lag_is_the_default_and_no_lag_gives_the_ideal_table() {
     assert_eq!(lagged["d0_ideal"], ideal["d0"]);
     // The lag changes the table (the spin-up transient is what "fewest steps" ranks).
     assert_ne!(lagged["d0"], ideal["d0"]);
+    // `--tau-lag` is not hyphen-tolerant (`--tau-lag -1` is clap's "unexpected argument"):
+    // the `=` form reaches the check of the lag itself.
     let o = Command::new(bin("ispace"))
-        .args(["lab", "tune", "--json", "--tau-lag", "-1"])
+        .args(["lab", "tune", "--json", "--tau-lag=-1"])
         .output()
         .unwrap();
-    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert_eq!(
+        err.trim(),
+        "ispace: error: --period/--tau-lag: period must be > 0 and tau >= 0"
+    );
 }
 
 #[test]

@@ -42,26 +42,81 @@ fn every_bad_input_is_one_line_and_exit_code_2() {
     let s = |v: &[&str]| v.iter().map(|x| x.to_string()).collect::<Vec<String>>();
     let cases: Vec<(&str, Vec<String>, &str)> = vec![
         // Bad CLI values.
-        ("plant", (with(&["--period", "abc"])), "--period"),
-        ("plant", (with(&["--watchdog", "0"])), "--watchdog"),
-        ("plant", (with(&["--weights", "1"])), "--weights"),
+        (
+            "plant",
+            (with(&["--period", "abc"])),
+            "invalid value 'abc' for '--period <PERIOD>': invalid float literal",
+        ),
+        (
+            "plant",
+            (with(&["--period", "-1"])),
+            "scenario: --period (plant.period): -1 must be in (0, 1] s",
+        ),
+        (
+            "plant",
+            (with(&["--watchdog", "0"])),
+            "scenario: --watchdog (plant.watchdog): 0 must be a positive number",
+        ),
+        (
+            "plant",
+            (with(&["--weights", "1"])),
+            "'--weights <WEIGHTS>': expected two non-negative numbers w1,w2",
+        ),
         (
             "plant",
             s(&["--controller", "no-such-host.invalid:1"]),
             "--controller",
         ),
-        ("controller", s(&["--max-sessions", "0"]), "--max-sessions"),
-        ("controller", s(&["--epsilon", "x"]), "--epsilon"),
-        ("netem-proxy", px(s(&["--loss", "2"])), "--loss"),
-        ("netem-proxy", px(s(&["--gilbert", "0.1"])), "gilbert"),
+        (
+            "controller",
+            s(&["--max-sessions", "0"]),
+            "scenario: --max-sessions (controller.max_sessions): must be at least 1",
+        ),
+        (
+            "controller",
+            s(&["--epsilon", "x"]),
+            "invalid value 'x' for '--epsilon <EPSILON>'",
+        ),
+        (
+            "netem-proxy",
+            px(s(&["--loss", "2"])),
+            "scenario: --loss 2 must be a probability in [0, 1]",
+        ),
+        (
+            "netem-proxy",
+            px(s(&["--loss", "-1"])),
+            "scenario: --loss -1 must be a probability in [0, 1]",
+        ),
+        (
+            "netem-proxy",
+            px(s(&["--gilbert", "0.1"])),
+            "invalid gilbert model '0.1': expected 2 to 4 comma-separated values",
+        ),
         (
             "netem-proxy",
             px(s(&["--reorder", "sometimes"])),
-            "--reorder",
+            "'--reorder <REORDER>': `sometimes` (expected on or off)",
         ),
-        ("netem-proxy", px(s(&["--rate", "0"])), "--rate"),
-        ("ispace", s(&["run", "--period", "0"]), "--period"),
-        ("ispace", s(&["run", "--rtt", "gauss:1"]), "gauss"),
+        (
+            "netem-proxy",
+            px(s(&["--rate", "0"])),
+            "scenario: --rate 0 must be positive",
+        ),
+        (
+            "netem-proxy",
+            px(s(&["--rate", "-5"])),
+            "scenario: --rate -5 must be positive",
+        ),
+        (
+            "ispace",
+            s(&["run", "--period", "0"]),
+            "scenario: --period (plant.period): 0 must be in (0, 1] s",
+        ),
+        (
+            "ispace",
+            s(&["run", "--rtt", "gauss:1"]),
+            "invalid rtt spec 'gauss:1': unknown kind",
+        ),
         // Unreadable and malformed files.
         (
             "plant",

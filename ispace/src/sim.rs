@@ -118,6 +118,7 @@ pub fn main(args: RunOptions) -> anyhow::Result<()> {
 mod tests {
     use super::*;
     use crate::lab::{resolve, scenario};
+    use common::rtt::RateLimit;
 
     fn sim(argv: &[&str]) -> SimOutcome {
         let argv: Vec<String> = argv.iter().map(|s| s.to_string()).collect();
@@ -140,23 +141,68 @@ mod tests {
         assert_ne!(a.summary.j.to_bits(), clean.summary.j.to_bits());
     }
 
+    /// Per-direction impairments act on their direction only, and the rate limit acts:
+    /// 1000 B/s adds the serialisation time of a sample and of its reply (about 0.1 s at
+    /// 1000 B/s) to every RTT; the run still completes and is bit-identical for a seed.
     #[test]
     fn per_direction_and_rate_flags_reach_the_simulated_network() {
-        let o = sim(&[
+        let impaired = [
             "--gilbert-up",
             "0.05,0.3",
             "--duplicate-down",
             "0.2",
-            "--rate",
-            "1000",
-            "--rate-queue",
-            "1",
-        ]);
+            "--seed",
+            "5",
+        ];
+        let limited = [&impaired[..], &["--rate", "1000", "--rate-queue", "1"]].concat();
+        let o = sim(&limited);
+        assert!(o.summary.reached_goal, "{:?}", o.summary);
         assert!(o.net_drops[0].0["burst_loss"] > 0, "{:?}", o.net_drops);
         assert!(!o.net_drops[1].0.contains_key("burst_loss"));
         assert!(o.net_counts[1].duplicated > 0 && o.net_counts[0].duplicated == 0);
+        // Both flags reach both directions of the simulated network's configuration.
+        let sc = scenario(&limited.iter().map(|a| a.to_string()).collect::<Vec<_>>()).unwrap();
+        for d in [&sc.network.up, &sc.network.down] {
+            assert_eq!(
+                d.rate,
+                Some(RateLimit {
+                    bytes_per_s: 1000.0,
+                    queue: 1
+                })
+            );
+        }
+        // Stop-and-wait keeps one datagram in flight each way, so the one-place queue is
+        // never full here (the proxy's own test, `reliability_bounds`, overflows it); what
+        // the limit does to this loop is the serialisation time in every RTT.
+        assert!(
+            o.net_drops
+                .iter()
+                .all(|d| !d.0.contains_key("rate_queue_full")),
+            "{:?}",
+            o.net_drops
+        );
+        let free = sim(&impaired);
+        let grown = o.summary.rtt_mean_s - free.summary.rtt_mean_s;
+        assert!(
+            grown > 0.09,
+            "mean RTT {} with the rate limit, {} without: the serialisation time is missing",
+            o.summary.rtt_mean_s,
+            free.summary.rtt_mean_s
+        );
+        let again = sim(&limited);
+        assert_eq!(o.summary.j.to_bits(), again.summary.j.to_bits());
+        assert_eq!(
+            o.summary.rtt_mean_s.to_bits(),
+            again.summary.rtt_mean_s.to_bits()
+        );
+        assert_eq!(o.net_drops, again.net_drops);
+        assert_eq!(o.net_counts, again.net_counts);
         let e = scenario(&["--loss-down".into(), "2".into()]).unwrap_err();
-        assert!(format!("{e:#}").contains("--loss"), "{e:#}");
+        assert!(
+            // The validator names the value and the direction (not the `-down` flag).
+            format!("{e:#}").contains("--loss 2 must be a probability in [0, 1] (network.down)"),
+            "{e:#}"
+        );
     }
 
     #[test]
@@ -168,6 +214,10 @@ mod tests {
         assert!(quick.summary.reached_goal && default.summary.reached_goal);
         assert!(quick.summary.resends > 0, "{:?}", quick.summary);
         assert_eq!(default.summary.resends, 0, "{:?}", default.summary);
-        assert!(scenario(&["--resend-initial".into(), "0".into()]).is_err());
+        let e = scenario(&["--resend-initial".into(), "0".into()]).unwrap_err();
+        assert!(
+            format!("{e:#}").contains("--resend-initial (plant.resend_initial): 0"),
+            "{e:#}"
+        );
     }
 }

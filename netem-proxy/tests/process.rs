@@ -360,51 +360,65 @@ fn malformed_hist_and_bad_flags_exit_2_with_one_line() {
     let bad = tmp("bad.csv");
     std::fs::write(&bad, "lo_s,hi_s,weight\n0.2,0.21,1\n0.25,0.24,1\n").unwrap();
     let spec = format!("hist:{}", bad.display());
-    let cases: Vec<Vec<&str>> = vec![
-        vec![
-            "--listen",
-            "127.0.0.1:0",
-            "--upstream",
-            "127.0.0.1:9",
-            "--rtt",
-            &spec,
-        ],
-        vec![
-            "--listen",
-            "127.0.0.1:0",
-            "--upstream",
-            "127.0.0.1:9",
-            "--split",
-            "sideways",
-        ],
-        vec!["--listen", "127.0.0.1:0"],
-        vec![
-            "--listen",
-            "127.0.0.1:0",
-            "--upstream",
-            "127.0.0.1:9",
-            "--seed",
-            "x",
-        ],
+    // Each case with the message of the check it is about, so a flag clap rejected for
+    // another reason would not pass.
+    let cases: Vec<(Vec<&str>, &str)> = vec![
+        (
+            vec![
+                "--listen",
+                "127.0.0.1:0",
+                "--upstream",
+                "127.0.0.1:9",
+                "--rtt",
+                &spec,
+            ],
+            "histogram line 3",
+        ),
+        (
+            vec![
+                "--listen",
+                "127.0.0.1:0",
+                "--upstream",
+                "127.0.0.1:9",
+                "--split",
+                "sideways",
+            ],
+            "invalid split policy 'sideways': expected uplink, downlink or fraction:F",
+        ),
+        (
+            vec!["--listen", "127.0.0.1:0"],
+            "the following required arguments were not provided: --upstream",
+        ),
+        (
+            vec![
+                "--listen",
+                "127.0.0.1:0",
+                "--upstream",
+                "127.0.0.1:9",
+                "--seed",
+                "x",
+            ],
+            "invalid value 'x' for '--seed <SEED>'",
+        ),
+        (
+            vec![
+                "--listen",
+                "127.0.0.1:0",
+                "--upstream",
+                "127.0.0.1:9",
+                "--loss",
+                "-1",
+            ],
+            "scenario: --loss -1 must be a probability in [0, 1]",
+        ),
     ];
-    for args in cases {
+    for (args, mention) in cases {
         let out = Command::new(BIN).args(&args).output().unwrap();
         let err = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
         assert_eq!(err.lines().count(), 1, "{args:?}: {err:?}");
+        assert!(err.contains(mention), "{args:?}: '{err}' lacks '{mention}'");
     }
-    let out = Command::new(BIN)
-        .args([
-            "--listen",
-            "127.0.0.1:0",
-            "--upstream",
-            "127.0.0.1:9",
-            "--rtt",
-            &spec,
-        ])
-        .output()
-        .unwrap();
-    assert!(String::from_utf8_lossy(&out.stderr).contains("histogram line 3"));
     let _ = std::fs::remove_file(&bad);
 }
 

@@ -61,9 +61,14 @@ mod tests {
     use super::*;
     use crate::gsm::{Gsm, GsmConfig};
 
+    /// On the `ispace` path (0.6 m straight along +x, then an arc of curvature 1.5): near
+    /// the end of the straight the arc is within reach and the look-ahead must slow down
+    /// (strictly); at the start, or when the tracker already commands the arc's curvature,
+    /// it must not act. (`turn90` is a polyline whose corner has no curvature: a look-ahead
+    /// test on it passed with the look-ahead doing nothing.)
     #[test]
     fn slows_down_before_a_tight_turn_and_not_on_a_straight() {
-        let path = Path::builtin("turn90").unwrap(); // 0.5 m straight, corner, 1 m straight
+        let path = Path::builtin("ispace").unwrap();
         let mut cfg = GsmConfig::preset("gsm").unwrap();
         cfg.look_ahead = true;
         let mut g = Gsm::new(cfg.clone());
@@ -71,25 +76,37 @@ mod tests {
         let out = TrackerOutput {
             cmd: Command::new(0.45, 0.0),
             curvature: 0.0,
-            reference: path.point(0.35),
-            reference_d: 0.35,
+            reference: path.point(0.58),
+            reference_d: 0.58,
         };
-        let near_turn = Pose::new(0.0, 0.2, std::f64::consts::FRAC_PI_2);
+        let near_turn = Pose::new(0.55, 0.0, 0.0);
+        // The window [0.55, 0.58 + v tau_hat] reaches into the arc.
+        let reach = 0.58 + out.cmd.v * g.tau_hat();
+        assert!(reach > 0.6, "window ends at {reach}");
+        let kappa = Gsm::max_path_curvature(&path, 0.55, reach);
+        assert!((kappa - 1.5).abs() < 1e-9, "curvature ahead {kappa}");
         let plain = g.schedule(&out);
         let ahead = g.schedule_on_path(&out, &path, near_turn);
-        assert!(ahead.v <= plain.v);
-        // Far from the corner on the first straight, nothing changes.
+        assert!(ahead.v < plain.v, "ahead {ahead:?} plain {plain:?}");
+        assert!(ahead.v > 0.0 && ahead.omega == 0.0, "{ahead:?}");
+        // Far from the arc on the straight, nothing changes.
         let far = TrackerOutput {
             reference_d: 0.1,
             reference: path.point(0.1),
             ..out
         };
-        let early = g.schedule_on_path(
-            &far,
-            &path,
-            Pose::new(0.0, 0.0, std::f64::consts::FRAC_PI_2),
-        );
+        let early = g.schedule_on_path(&far, &path, Pose::new(0.0, 0.0, 0.0));
         assert_eq!(early, g.schedule(&far));
+        // Already commanding the tightest curvature ahead (equal, not tighter): no change.
+        let turning = TrackerOutput {
+            curvature: kappa,
+            cmd: Command::new(0.45, 0.45 * kappa),
+            ..out
+        };
+        assert_eq!(
+            g.schedule_on_path(&turning, &path, near_turn),
+            g.schedule(&turning)
+        );
         // Off: identical to the plain GS.
         cfg.look_ahead = false;
         let mut off = Gsm::new(cfg);
