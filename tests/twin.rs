@@ -10,7 +10,7 @@
 //! 10 %).
 
 use common::rtt::{RttModel, RttSpec};
-use ispace_integration::{ispace_run, read_json, scratch};
+use ispace_integration::{ispace_run, majority_of, read_json, scratch};
 use std::process::Command;
 
 fn write_trace(path: &std::path::Path) {
@@ -46,22 +46,27 @@ fn real_sockets_and_virtual_time_agree_on_j() {
         String::from_utf8_lossy(&out.stderr)
     );
     let sim = read_json(&sim_dir.join("summary.json"));
-    let mut last = None;
-    // Real time on this VM is noisy: up to 3 attempts, each must complete the path.
-    for attempt in 0..3 {
+    assert_eq!(sim["reached_goal"], true, "{sim}");
+    let js = sim["j"].as_f64().unwrap();
+    // Real time on this VM is noisy: a majority of 3 real runs must agree within 10 % (the
+    // test stops at 2 agreeing or 2 not); every run must complete the path. A first-success
+    // retry would pass a loop that disagrees two times in three.
+    majority_of("twin", 3, |attempt| {
         let real = ispace_run(&dir.join(format!("real{attempt}")), &args);
         assert_eq!(real["reached_goal"], true, "{real}");
-        assert_eq!(sim["reached_goal"], true, "{sim}");
-        let (jr, js) = (real["j"].as_f64().unwrap(), sim["j"].as_f64().unwrap());
+        let jr = real["j"].as_f64().unwrap();
         let rel = (jr - js).abs() / js;
         eprintln!(
             "twin attempt {attempt}: real J {jr:.4} (J1 {:.4}, J2 {:.3}) sim J {js:.4} (J1 {:.4}, J2 {:.3}) diff {:.1} %",
             real["j1"], real["j2"], sim["j1"], sim["j2"], rel * 100.0
         );
         if rel < 0.10 {
-            return;
+            Ok(())
+        } else {
+            Err(format!(
+                "real J {jr:.4} and simulated J {js:.4} differ by {:.1} % (> 10 %)",
+                rel * 100.0
+            ))
         }
-        last = Some((jr, js, rel));
-    }
-    panic!("real and simulated J differ by more than 10 %: {last:?}");
+    });
 }

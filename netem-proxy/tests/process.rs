@@ -179,10 +179,6 @@ fn ispace_attempt(attempt: usize) -> Result<(), String> {
     done.store(true, Ordering::Relaxed);
     let got = receiver.join().unwrap();
 
-    // The proxy draws one RTT per uplink datagram in arrival order: the same sequence as a
-    // model with the same seed.
-    let mut model = RttModel::new(&RttSpec::BuiltinIspace, None, SEED, 0.0).unwrap();
-    let expected: Vec<f64> = (0..N).map(|_| model.next_rtt()).collect();
     let rtts: Vec<f64> = got
         .iter()
         .zip(&sent)
@@ -193,36 +189,6 @@ fn ispace_attempt(attempt: usize) -> Result<(), String> {
                 .as_secs_f64()
         })
         .collect();
-    let mean = rtts.iter().sum::<f64>() / N as f64;
-    let excess: Vec<f64> = rtts.iter().zip(&expected).map(|(r, e)| r - e).collect();
-    let mut sorted = excess.clone();
-    sorted.sort_by(f64::total_cmp);
-    let clean: Vec<usize> = (0..N).filter(|&i| excess[i] < SLACK).collect();
-    let clean_mean = clean.iter().map(|&i| rtts[i]).sum::<f64>() / clean.len().max(1) as f64;
-    let clean_excess = clean.iter().map(|&i| excess[i]).sum::<f64>() / clean.len().max(1) as f64;
-    let sched_mean = expected.iter().sum::<f64>() / N as f64;
-    eprintln!(
-        "attempt {attempt}: client RTT mean {mean:.6} s (scheduled {sched_mean:.6} s); excess over \
-         the scheduled RTT: p50 {:.1} us, p90 {:.1} us, max {:.1} us; {} of {N} within {SLACK} s, \
-         their mean RTT {clean_mean:.6} s",
-        sorted[N / 2] * 1e6,
-        sorted[N * 9 / 10] * 1e6,
-        sorted[N - 1] * 1e6,
-        clean.len()
-    );
-    // Hard: the scheduled RTTs are the builtin law's, nothing comes back early.
-    assert!(
-        (sched_mean - 0.2369).abs() < 0.002,
-        "scheduled mean {sched_mean}"
-    );
-    for (i, &r) in rtts.iter().enumerate() {
-        assert!(
-            excess[i] > -20e-6,
-            "datagram {i} came back early: {r} < {}",
-            expected[i]
-        );
-        assert!(r >= 0.209, "RTT {i} = {r} below the law's support");
-    }
 
     sigterm(&child.0);
     let status = wait_with_timeout(&mut child.0, Duration::from_secs(10));
@@ -263,27 +229,69 @@ fn ispace_attempt(attempt: usize) -> Result<(), String> {
         "every reply paired"
     );
     assert_eq!(rep["pending_discarded"], 0);
-    let rep_mean = rep["applied_delay_s"]["rtt"]["mean"].as_f64().unwrap();
-    assert!(
-        (rep_mean - sched_mean).abs() < 1e-9,
-        "report mean {rep_mean} vs {sched_mean}"
-    );
 
+    // What the proxy applied, from its own record: one RTT per uplink datagram, in arrival
+    // order (the client's send order).
     let rec = std::fs::read_to_string(&record).unwrap();
     let lines: Vec<&str> = rec.lines().collect();
     assert_eq!(lines[0], "t_s,dir,flow,delay_s,rtt_s");
     assert_eq!(lines.len(), 1 + 2 * N);
-    let up_rtts: Vec<f64> = lines[1..]
+    let applied: Vec<f64> = lines[1..]
         .iter()
         .filter(|l| l.split(',').nth(1) == Some("up"))
         .map(|l| l.split(',').nth(4).unwrap().parse().unwrap())
         .collect();
-    assert_eq!(up_rtts.len(), N);
-    for (a, b) in up_rtts.iter().zip(&expected) {
-        assert!((a - b).abs() < 1e-8);
-    }
+    assert_eq!(applied.len(), N);
     let _ = std::fs::remove_file(&report);
     let _ = std::fs::remove_file(&record);
+    // Hard: the proxy draws the builtin law's sequence for its seed (a model with the same
+    // seed gives the same RTTs), its report's mean is its record's, and that mean is the
+    // law's (0.2369 s).
+    let mut model = RttModel::new(&RttSpec::BuiltinIspace, None, SEED, 0.0).unwrap();
+    for (i, a) in applied.iter().enumerate() {
+        let m = model.next_rtt();
+        assert!(
+            (a - m).abs() < 1e-8,
+            "datagram {i}: proxy applied {a}, the law draws {m}"
+        );
+    }
+    let applied_mean = applied.iter().sum::<f64>() / N as f64;
+    let rep_mean = rep["applied_delay_s"]["rtt"]["mean"].as_f64().unwrap();
+    assert!(
+        (rep_mean - applied_mean).abs() < 1e-8,
+        "report mean {rep_mean} vs the record's {applied_mean}"
+    );
+    assert!(
+        (rep_mean - 0.2369).abs() < 0.002,
+        "the proxy's applied RTT mean {rep_mean}, the law's 0.2369 s"
+    );
+
+    // The client's round trips against what the proxy applied to each.
+    let mean = rtts.iter().sum::<f64>() / N as f64;
+    let excess: Vec<f64> = rtts.iter().zip(&applied).map(|(r, e)| r - e).collect();
+    let mut sorted = excess.clone();
+    sorted.sort_by(f64::total_cmp);
+    let clean: Vec<usize> = (0..N).filter(|&i| excess[i] < SLACK).collect();
+    let clean_mean = clean.iter().map(|&i| rtts[i]).sum::<f64>() / clean.len().max(1) as f64;
+    let clean_excess = clean.iter().map(|&i| excess[i]).sum::<f64>() / clean.len().max(1) as f64;
+    eprintln!(
+        "attempt {attempt}: client RTT mean {mean:.6} s (the proxy applied {rep_mean:.6} s); \
+         excess over the applied RTT: p50 {:.1} us, p90 {:.1} us, max {:.1} us; {} of {N} \
+         within {SLACK} s, their mean RTT {clean_mean:.6} s",
+        sorted[N / 2] * 1e6,
+        sorted[N * 9 / 10] * 1e6,
+        sorted[N - 1] * 1e6,
+        clean.len()
+    );
+    // Hard: nothing comes back before the delay the proxy applied to it.
+    for (i, &r) in rtts.iter().enumerate() {
+        assert!(
+            excess[i] > -20e-6,
+            "datagram {i} came back early: {r} < {}",
+            applied[i]
+        );
+        assert!(r >= 0.209, "RTT {i} = {r} below the law's support");
+    }
 
     // Timing quality: may be spoiled by host preemption on a shared machine. This VM's
     // stalls put 10-16 % of round trips more than 5 ms late even when idle, and 34-40 % in
@@ -320,19 +328,39 @@ fn ispace_attempt(attempt: usize) -> Result<(), String> {
 #[test]
 fn builtin_ispace_rtts_follow_the_histogram() {
     // Hard checks run in every attempt; the timing-quality checks (a majority of round trips
-    // within 5 ms of schedule, mean RTT within 2 ms of 0.2369 s, median excess < 2 ms) get three chances
-    // because a busy shared host can stall any process for tens of milliseconds.
-    let mut errors = Vec::new();
-    for attempt in 1..=3 {
-        match ispace_attempt(attempt) {
-            Ok(()) => return,
+    // within 5 ms of schedule, mean RTT within 2 ms of 0.2369 s, median excess < 2 ms) must
+    // pass in a majority of 3 attempts (the test stops at 2 passes or 2 failures), because
+    // a busy shared host can stall any process for tens of milliseconds; a first-success
+    // retry would pass a proxy off-schedule two times in three.
+    majority_of("proxy timing", 3, ispace_attempt);
+}
+
+/// `attempt` (numbered from 1) up to `n` times (`n` odd), passing when a majority passes,
+/// stopping once the verdict is known; prints how many ran and passed. (The same rule as
+/// `ispace_integration::majority_of`, which this crate does not depend on.)
+fn majority_of(what: &str, n: usize, mut attempt: impl FnMut(usize) -> Result<(), String>) {
+    let need = n.div_ceil(2);
+    let (mut passed, mut failed) = (0, Vec::new());
+    for i in 1..=n {
+        match attempt(i) {
+            Ok(()) => passed += 1,
             Err(e) => {
-                eprintln!("attempt {attempt}: timing off: {e}");
-                errors.push(e);
+                eprintln!("{what}: attempt {i} failed: {e}");
+                failed.push(format!("attempt {i}: {e}"));
             }
         }
+        if passed == need || failed.len() == need {
+            break;
+        }
     }
-    panic!("timing off in all attempts: {errors:?}");
+    eprintln!(
+        "{what}: {passed} of {} attempts passed (a majority of {n} needed)",
+        passed + failed.len()
+    );
+    assert_eq!(
+        passed, need,
+        "{what}: most of {n} attempts failed: {failed:?}"
+    );
 }
 
 #[test]

@@ -278,3 +278,44 @@ pub fn realtime() -> std::sync::MutexGuard<'static, ()> {
     // A failed test poisons the lock; the next test still needs it.
     LOCK.lock().unwrap_or_else(|e| e.into_inner())
 }
+
+/// A test that cannot run here (not root, a tool missing): says why on stderr and returns,
+/// so the caller can `return`; under CI (`CI` set, as `.ci/run` runs), where every
+/// precondition is provided, the skip is a failure instead.
+pub fn skip_or_fail(reason: &str) {
+    if std::env::var_os("CI").is_some() {
+        panic!("SKIP is a failure under CI: {reason}");
+    }
+    eprintln!("SKIPPED (not run, not passed): {reason}");
+}
+
+/// Run a timing-sensitive `attempt` (numbered from 1) up to `n` times (`n` odd) and pass
+/// when a majority passes: stop as soon as the verdict is known ((n + 1) / 2 passes, or as
+/// many failures). A first-success retry would pass a check that fails two times in three;
+/// this one fails it. Prints how many attempts ran and passed.
+pub fn majority_of(what: &str, n: usize, mut attempt: impl FnMut(usize) -> Result<(), String>) {
+    assert!(n % 2 == 1, "an odd number of attempts");
+    let need = n.div_ceil(2);
+    let (mut passed, mut failed) = (Vec::new(), Vec::new());
+    for i in 1..=n {
+        match attempt(i) {
+            Ok(()) => passed.push(i),
+            Err(e) => {
+                eprintln!("{what}: attempt {i} failed: {e}");
+                failed.push(format!("attempt {i}: {e}"));
+            }
+        }
+        if passed.len() == need || failed.len() == need {
+            break;
+        }
+    }
+    eprintln!(
+        "{what}: {} of {} attempts passed (a majority of {n} needed)",
+        passed.len(),
+        passed.len() + failed.len()
+    );
+    assert!(
+        passed.len() == need,
+        "{what}: most of {n} attempts failed: {failed:?}"
+    );
+}
