@@ -76,32 +76,47 @@ impl PathWarmer {
 #[derive(Debug)]
 pub struct KeepWarm {
     stop: Arc<AtomicBool>,
+    warmed: Arc<AtomicU64>,
     handle: Option<JoinHandle<u64>>,
+}
+
+/// The keep-warm thread's decision at each look: warm when `traffic` has not moved since the
+/// last look (`seen`, updated).
+fn idle_since_last_look(seen: &mut u64, traffic: u64) -> bool {
+    let idle = traffic == *seen;
+    *seen = traffic;
+    idle
 }
 
 impl KeepWarm {
     pub fn spawn(period: Duration, traffic: Arc<AtomicU64>) -> io::Result<Self> {
         let mut w = PathWarmer::new()?;
         let stop = Arc::new(AtomicBool::new(false));
-        let flag = stop.clone();
+        let warmed = Arc::new(AtomicU64::new(0));
+        let (flag, count) = (stop.clone(), warmed.clone());
         let handle = std::thread::Builder::new()
             .name("keep-warm".into())
             .spawn(move || {
                 let mut seen = traffic.load(Ordering::Relaxed);
                 while !flag.load(Ordering::Relaxed) {
                     std::thread::sleep(period);
-                    let now = traffic.load(Ordering::Relaxed);
-                    if now == seen {
+                    if idle_since_last_look(&mut seen, traffic.load(Ordering::Relaxed)) {
                         w.warm();
+                        count.store(w.sent(), Ordering::Relaxed);
                     }
-                    seen = now;
                 }
                 w.sent()
             })?;
         Ok(Self {
             stop,
+            warmed,
             handle: Some(handle),
         })
+    }
+
+    /// Warm-ups sent so far (while running).
+    pub fn warmed(&self) -> u64 {
+        self.warmed.load(Ordering::Relaxed)
     }
 
     /// Stop the thread; the number of warm-ups it sent.
@@ -138,19 +153,38 @@ mod tests {
         assert_eq!(w.sent(), 1000, "warmed just now: not again");
     }
 
+    /// The thread warms an idle path: observed as its count reaching 3 (no time budget to
+    /// race; the 10 s limit only turns a hang into a failure).
     #[test]
-    fn keep_warm_warms_while_idle_and_not_while_traffic_moves() {
+    fn keep_warm_warms_an_idle_path() {
         let traffic = Arc::new(AtomicU64::new(0));
         let idle = KeepWarm::spawn(IDLE, traffic.clone()).unwrap();
-        std::thread::sleep(Duration::from_millis(30));
-        assert!(idle.stop() >= 3, "an idle path is warmed");
-        let busy = KeepWarm::spawn(Duration::from_millis(5), traffic.clone()).unwrap();
         let t0 = Instant::now();
-        while t0.elapsed() < Duration::from_millis(40) {
-            traffic.fetch_add(1, Ordering::Relaxed);
-            std::thread::sleep(Duration::from_micros(100));
+        while idle.warmed() < 3 {
+            assert!(
+                t0.elapsed() < Duration::from_secs(10),
+                "no 3 warm-ups in 10 s"
+            );
+            std::thread::sleep(Duration::from_millis(1));
         }
-        // Only its very first look (before it saw the count move) can warm.
-        assert!(busy.stop() <= 1, "a busy path is left alone");
+        assert!(idle.stop() >= 3);
+    }
+
+    /// The decision at each look: warm only when the traffic count has not moved since the
+    /// previous look. (Deterministic: a thread bumping the count every few ms races the
+    /// look's clock on a host that stalls threads for tens of ms.)
+    #[test]
+    fn keep_warm_leaves_a_busy_path_alone() {
+        let mut seen = 0;
+        let looks = [1, 5, 9, 9, 9, 12, 13, 13];
+        let warmed: Vec<bool> = looks
+            .iter()
+            .map(|&t| idle_since_last_look(&mut seen, t))
+            .collect();
+        assert_eq!(
+            warmed,
+            [false, false, false, true, true, false, false, true]
+        );
+        assert_eq!(seen, 13);
     }
 }
