@@ -12,10 +12,18 @@ fn plant_reaches_controller_on_other_loopback_addresses_through_the_proxy() {
     let (mut controller, ctrl) =
         controller("127.0.0.3:0", &["--path", "turn90", "--middleware", "gsm"]);
     assert_eq!(ctrl.ip().to_string(), "127.0.0.3");
+    let proxy_report = dir.join("proxy.json");
     let (mut proxy, px) = proxy(
         "127.0.0.2:0",
         &ctrl.to_string(),
-        &["--rtt", "const:0.05", "--seed", "3"],
+        &[
+            "--rtt",
+            "const:0.05",
+            "--seed",
+            "3",
+            "--report-json",
+            proxy_report.to_str().unwrap(),
+        ],
     );
     let summary = dir.join("plant.json");
     let out = run_plant(
@@ -37,14 +45,25 @@ fn plant_reaches_controller_on_other_loopback_addresses_through_the_proxy() {
     );
     let s = read_json(&summary);
     assert_eq!(s["reached_goal"], true, "{s}");
-    let mean = s["rtt_mean_s"].as_f64().unwrap();
-    // Host stalls of this VM add a few ms to the mean now and then.
-    assert!(
-        (0.05..0.07).contains(&mean),
-        "RTT mean {mean} through a 50 ms proxy"
-    );
     assert!(proxy.terminate().success());
     assert!(controller.terminate().success());
+    // What the proxy applied is exact: 50 ms on every round trip.
+    let p = read_json(&proxy_report);
+    let applied = &p["applied_delay_s"]["rtt"];
+    assert_eq!(applied["min"].as_f64(), Some(0.05), "{p}");
+    assert_eq!(applied["max"].as_f64(), Some(0.05), "{p}");
+    // What the plant measured: never below the applied 50 ms, and the median within 5 ms
+    // of it (a median moves only if most round trips are late, not by this VM's host
+    // stalls, 1-30 ms several times a second and 27-55 ms now and then, which do move a
+    // mean).
+    let (min, p50, mean) = (
+        s["rtt_min_s"].as_f64().unwrap(),
+        s["rtt_p50_s"].as_f64().unwrap(),
+        s["rtt_mean_s"].as_f64().unwrap(),
+    );
+    println!("through a 50 ms proxy: plant RTT min {min:.4} s, p50 {p50:.4} s, mean {mean:.4} s");
+    assert!(min >= 0.05, "an RTT of {min} s through a 50 ms proxy");
+    assert!(p50 < 0.055, "RTT median {p50} s through a 50 ms proxy");
 }
 
 /// Each bad value reaches the check it is about (the scenario validator, the path and robot

@@ -98,14 +98,27 @@ fn controller_killed_mid_run_the_watchdog_stops_the_robot_and_it_resumes() {
     // The last command applied before it (the controller's last answer).
     let last = (1..stop).rev().find(|&i| r[i].cmd != r[i - 1].cmd).unwrap();
     let waited = r[stop].t - r[last].t;
-    // 1 s watchdog, seen on 10 ms ticks: the command shows first in the row of the tick after
-    // it arrived (up to one period late) and the STOP in the first tick more than 1 s after
-    // the arrival, so the gap is 1 s minus up to one period, plus up to one period; the upper
-    // margin covers host stalls of the plant's timer (and a last command equal to the one
-    // before it, which the CSV cannot tell apart).
+    // The 1 s watchdog, judged on the plant's own ticks (rows), not against a clock: the
+    // last command landed after the tick before it showed (row `last - 1`) and at or before
+    // the tick it showed in (`last`); the watchdog fires at the first tick more than 1 s
+    // after it landed (row `stop - 1`, whose row was written before the check: the STOP
+    // shows in the next row). So the firing tick is more than 1 s after row `last - 1`,
+    // and the tick before it at most 1 s after row `last`, however late a host stall made
+    // any tick. (A last command equal to the one before it, which the CSV cannot tell
+    // apart, would move `last` early; 1 m of progress is on an arc, where every command
+    // differs.)
+    assert!(stop >= last + 2, "rows {last} and {stop}");
+    let waited = r[stop].t - r[last].t;
+    let fired = r[stop - 1].t;
     assert!(
-        (0.985..1.25).contains(&waited),
-        "watchdog fired {waited} s after the last command"
+        fired - r[last - 1].t > 1.0,
+        "the watchdog fired {} s after the tick before the last command landed: early",
+        fired - r[last - 1].t
+    );
+    assert!(
+        r[stop - 2].t - r[last].t <= 1.0 + 1e-6,
+        "the watchdog had not fired {} s after the last command: late",
+        r[stop - 2].t - r[last].t
     );
     // At rest: the first row after the stop with |v| < 5 mm/s (the wheel-speed loop's
     // 0.28 s time constant takes ~1.6 s more to reach 1 mm/s, moving < 1 mm).

@@ -504,9 +504,15 @@ mod tests {
             // samples; a host stall skips ticks (16 of 31 was seen in CI), hence the floor.
             assert!(p.samples >= 8 && p.samples <= 31, "{p:?}");
             assert!(p.commands_applied + 1 >= p.samples, "{p:?}");
-            assert_eq!(p.resends, 0);
+            // Answered at once, so no resend is due; a resend needs an answer later than
+            // the 50 ms RTO floor, i.e. a host stall that long (this VM's reach 27-55 ms
+            // now and then): at most one in a 0.3 s run. An unanswered plant would resend
+            // every 50 ms or more often (5 or more here).
+            assert!(p.resends <= 1, "{p:?}");
             assert_rtts_recorded(p);
         }
+        let resends: u64 = s.per_plant.iter().map(|p| p.resends).sum();
+        eprintln!("fleet of 7, 0.3 s: {resends} resends");
         assert_eq!(s.drops.get("wrong_source"), 1, "{:?}", s.drops);
     }
 }
