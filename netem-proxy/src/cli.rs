@@ -413,21 +413,51 @@ mod tests {
         assert_eq!(cfg.network.rtt, RttSpec::BuiltinIspace);
         assert_eq!(cfg.network.split, SplitPolicy::Uplink);
         assert!(parse(&["--listen", "127.0.0.1:0"]).is_err());
-        for bad in [
-            vec!["--rtt", "hist:/nonexistent"],
-            vec!["--rtt", "gamma:1"],
-            vec!["--split", "sideways"],
-            vec!["--extra-delay", "-1"],
-            vec!["--max-datagram", "99999"],
+        // Each bad value with the stage that must reject it (the parser, for a value of
+        // the wrong form; the validation otherwise) and that stage's own message.
+        for (bad, by_parser, message) in [
+            (
+                vec!["--rtt", "hist:/nonexistent"],
+                false,
+                "--rtt hist:/nonexistent: cannot read /nonexistent",
+            ),
+            (
+                vec!["--rtt", "gamma:1"],
+                true,
+                "invalid rtt spec 'gamma:1': unknown kind",
+            ),
+            (
+                vec!["--split", "sideways"],
+                true,
+                "invalid split policy 'sideways'",
+            ),
+            (
+                vec!["--extra-delay", "-1"],
+                true,
+                "invalid duration '-1': negative",
+            ),
+            (
+                vec!["--max-datagram", "99999"],
+                false,
+                "--max-datagram must be in 1..=65507 (got 99999)",
+            ),
         ] {
             let mut a = vec!["--listen", "127.0.0.1:0", "--upstream", "127.0.0.1:1"];
             a.extend(bad.iter());
-            // Rejected by the parser (a value of the wrong form) or by the validation.
-            if let Ok(cli) = parse(&a) {
-                let e = cli.run.to_config().unwrap_err();
-                assert_eq!(e.exit_code(), 2, "{bad:?}");
-                assert!(!e.to_string().contains('\n'));
-            }
+            let e = match parse(&a) {
+                Err(e) => {
+                    assert!(by_parser, "{bad:?}: rejected by the parser: {e}");
+                    e.to_string()
+                }
+                Ok(cli) => {
+                    assert!(!by_parser, "{bad:?}: the parser accepted it");
+                    let e = cli.run.to_config().unwrap_err();
+                    assert_eq!(e.exit_code(), 2, "{bad:?}");
+                    assert!(!e.to_string().contains('\n'));
+                    e.to_string()
+                }
+            };
+            assert!(e.contains(message), "{bad:?}: '{e}' lacks '{message}'");
         }
         let e = parse(&["--listen", "nowhere", "--upstream", "127.0.0.1:1"])
             .unwrap()

@@ -479,14 +479,38 @@ mod tests {
 
     #[test]
     fn bad_values_name_their_flag() {
+        // The whole message of the check that rejects each value (the validator's, or the
+        // value parser's for a value of the wrong form), so a value clap rejected for
+        // another reason (`--period -1` read as a flag) would not pass.
         for (argv, flag) in [
-            (&["--period=-1"][..], "--period"),
-            (&["--period", "-1"][..], "--period"),
-            (&["--loss-up", "1.5"][..], "--loss"),
-            (&["--vp-k", "1", "--tracker", "vp"][..], "--vp-k"),
-            (&["--weights", "1"][..], "--weights"),
-            (&["--rtt", "gauss:1"][..], "gauss"),
-            (&["--reorder", "maybe"][..], "--reorder"),
+            (
+                &["--period=-1"][..],
+                "--period (plant.period): -1 must be in (0, 1] s",
+            ),
+            (
+                &["--period", "-1"][..],
+                "--period (plant.period): -1 must be in (0, 1] s",
+            ),
+            (
+                &["--loss-up", "1.5"][..],
+                "--loss 1.5 must be a probability in [0, 1] (network.up)",
+            ),
+            (
+                &["--vp-k", "1", "--tracker", "vp"][..],
+                "--vp-k (controller.tracker.vp.k): 1 must be > 1",
+            ),
+            (
+                &["--weights", "1"][..],
+                "'--weights <WEIGHTS>': expected two non-negative numbers w1,w2",
+            ),
+            (
+                &["--rtt", "gauss:1"][..],
+                "invalid rtt spec 'gauss:1': unknown kind",
+            ),
+            (
+                &["--reorder", "maybe"][..],
+                "'--reorder <REORDER>': `maybe` (expected on or off)",
+            ),
         ] {
             let e = format!("{:#}", parse(argv).unwrap_err());
             assert!(e.contains(flag), "{argv:?}: {e}");

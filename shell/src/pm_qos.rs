@@ -56,8 +56,18 @@ mod tests {
     fn off_asks_nothing_and_a_refusal_is_not_an_error() {
         assert!(hold_unless(true, "test").is_none());
         // Root or not, this must not panic; when it succeeds the bound is what we asked.
-        if let Some(g) = hold_unless(false, "test") {
-            assert_eq!(g.max_us, 0);
+        match hold_unless(false, "test") {
+            Some(g) => assert_eq!(g.max_us, 0),
+            // The hold itself was not tried: loud, and a failure under CI (`.ci/run` runs
+            // as root, where the device is writable), as `skip_or_fail` in tests/support.
+            None => {
+                let why = format!("{DEVICE} refused (not root?): the held bound is unchecked");
+                assert!(
+                    std::env::var_os("CI").is_none(),
+                    "SKIP is a failure under CI: {why}"
+                );
+                eprintln!("SKIPPED (not run, not passed): {why}");
+            }
         }
     }
 }
