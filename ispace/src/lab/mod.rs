@@ -208,6 +208,10 @@ mod tests {
             a.controller.middleware,
             common::scenario::MiddlewareKind::None
         );
-        assert!(scenario(&["--bogus".into()]).is_err());
+        let e = scenario(&["--bogus".into()]).unwrap_err();
+        assert!(
+            format!("{e:#}").contains("unexpected argument '--bogus'"),
+            "{e:#}"
+        );
     }
 }
