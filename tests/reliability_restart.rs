@@ -97,7 +97,6 @@ fn controller_killed_mid_run_the_watchdog_stops_the_robot_and_it_resumes() {
     assert!(longest > 100, "no stopped stretch of 1 s or more");
     // The last command applied before it (the controller's last answer).
     let last = (1..stop).rev().find(|&i| r[i].cmd != r[i - 1].cmd).unwrap();
-    let waited = r[stop].t - r[last].t;
     // The 1 s watchdog, judged on the plant's own ticks (rows), not against a clock: the
     // last command landed after the tick before it showed (row `last - 1`) and at or before
     // the tick it showed in (`last`); the watchdog fires at the first tick more than 1 s
