@@ -59,18 +59,45 @@ fn controller_session_table_is_capped_and_idle_sessions_are_evicted() {
             &report.display().to_string(),
         ],
     );
+    let t_sent = Instant::now();
     let first = answered(addr, 10);
     assert_eq!(first.iter().filter(|&&a| a).count(), 3, "{first:?}");
-    // After the idle time the three sessions are evicted and three new plants get in.
-    std::thread::sleep(Duration::from_millis(3500));
-    let second = answered(addr, 5);
-    assert_eq!(second.iter().filter(|&&a| a).count(), 3, "{second:?}");
+    // The eviction is awaited, not slept for: a fresh plant (waiting 100 ms) until one is
+    // answered, which happens only once the three idle sessions are evicted (3 s idle; the
+    // 15 s limit turns a hang into a failure).
+    let mut refused = 0u64;
+    let mut buf = [0u8; 512];
+    loop {
+        let fresh = UdpSocket::bind("127.0.0.1:0").unwrap();
+        fresh
+            .set_read_timeout(Some(Duration::from_millis(100)))
+            .unwrap();
+        fresh.send_to(&sensor(1, 1), addr).unwrap();
+        if fresh.recv_from(&mut buf).is_ok() {
+            break;
+        }
+        refused += 1;
+        assert!(
+            t_sent.elapsed() < Duration::from_secs(15),
+            "no eviction in 15 s"
+        );
+    }
+    // The sessions' last datagrams left after `t_sent`: no place may open before 3 s.
+    let waited = t_sent.elapsed().as_secs_f64();
+    assert!(
+        waited >= 3.0,
+        "a place opened {waited} s after the sessions' last datagrams, before the 3 s idle time"
+    );
+    // The other two places go to two of four new plants.
+    let second = answered(addr, 4);
+    assert_eq!(second.iter().filter(|&&a| a).count(), 2, "{second:?}");
     c.terminate();
+    println!("sessions: a place opened {waited:.2} s after the sessions' last datagrams ({refused} plants refused meanwhile)");
     let r = read_json(&report);
     let k = &r["counters"];
     assert_eq!(k["sessions_opened"], 6, "{r}");
     assert!(k["sessions_evicted"].as_u64().unwrap() >= 3, "{r}");
-    assert_eq!(k["drops"]["session_table_full"], 9, "{r}");
+    assert_eq!(k["drops"]["session_table_full"], 7 + refused + 2, "{r}");
     assert!(r["sessions_at_end"].as_u64().unwrap() <= 3);
 }
 
