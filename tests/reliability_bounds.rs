@@ -229,7 +229,9 @@ fn traffic(ca: SocketAddr, pa: SocketAddr, secs: f64, per_ms: u64) -> std::threa
 /// half of the run below 16 kB/s for each process. The reservoirs (100,000 values each)
 /// fill within the first 10 s at this rate, so the second half sees steady state; a
 /// per-datagram leak of 8 bytes in one statistic alone would be 8 B x 15,000/s = 120 kB/s.
-/// Measured here on the fixed build: slopes of -2..+2 kB/s (see the printed figures).
+/// Measured here: 0.00 kB/s for both in 3 runs (RSS constant over the second half); with
+/// the reservoirs made unbounded (as the leaky build kept every value), 471 kB/s
+/// (controller) and 577 kB/s (proxy).
 const FLAT_KB_PER_S: f64 = 16.0;
 
 /// Memory stays flat under bounded loopback traffic: one controller and one proxy (1 ms
@@ -289,7 +291,8 @@ fn memory_stays_flat_under_traffic() {
 /// (1 a millisecond each); VmRSS of both is sampled every 250 ms and printed per plant
 /// run. Flat means a second-half slope below 2 kB/s each (the leaks it found grew 10 kB/s
 /// in the controller and 25 kB/s in the proxy over 10 minutes), and every run reached the
-/// goal.
+/// goal. At this rate the reservoirs fill in the first 80-165 s, so a `SOAK_SECS` below
+/// about 350 s judges them still filling.
 #[test]
 #[ignore = "10-minute soak: a benchmark, run by hand"]
 fn soak_memory_stays_flat() {
