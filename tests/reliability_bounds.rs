@@ -229,7 +229,7 @@ fn traffic(ca: SocketAddr, pa: SocketAddr, secs: f64, per_ms: u64) -> std::threa
 /// half of the run below 16 kB/s for each process. The reservoirs (100,000 values each)
 /// fill within the first 10 s at this rate, so the second half sees steady state; a
 /// per-datagram leak of 8 bytes in one statistic alone would be 8 B x 15,000/s = 120 kB/s.
-/// Measured here: 0.00 kB/s for both in 3 runs (RSS constant over the second half); with
+/// Measured here: 0.00 kB/s for both in 2 runs (RSS constant over the second half); with
 /// the reservoirs made unbounded (as the leaky build kept every value), 471 kB/s
 /// (controller) and 577 kB/s (proxy).
 const FLAT_KB_PER_S: f64 = 16.0;
