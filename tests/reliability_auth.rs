@@ -147,8 +147,16 @@ fn forged_modified_and_replayed_commands_are_never_applied() {
         forged > 20 && get("unauthenticated") >= forged - 1,
         "{forged} forged: {d}"
     );
-    assert!(get("bad_tag") >= modified - 1, "{modified} modified: {d}");
-    assert!(get("replay") >= replayed - 2, "{replayed} replayed: {d}");
+    // Each kind was actually injected (measured: 463 forged, 463 modified, 925 replayed),
+    // and each was counted (the last one or two may still be in flight at the end).
+    assert!(
+        modified > 20 && get("bad_tag") >= modified - 1,
+        "{modified} modified: {d}"
+    );
+    assert!(
+        replayed > 20 && get("replay") >= replayed - 2,
+        "{replayed} replayed: {d}"
+    );
     // Never applied: no row of the trajectory holds the injected command.
     let text = std::fs::read_to_string(&csv).unwrap();
     for line in text.lines().skip(1) {
