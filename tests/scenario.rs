@@ -75,7 +75,13 @@ fn run_and_sim_of_one_scenario_file_agree_on_j() {
     let run = ispace_run(&dir.join("run"), &["--scenario", f_arg]);
     assert_eq!(run["reached_goal"], true, "{run}");
     assert_eq!(sim["scenario"], run["scenario"]);
+    // Measured here: run J +3.5 % over sim J (0.8108-0.8109 against 0.7837) in 4 runs: a
+    // constant 0.1 s RTT leaves little to scheduling noise, so one attempt is honest.
     let (js, jr) = (f(&sim, "j"), f(&run, "j"));
+    println!(
+        "one scenario file: J sim {js:.4} run {jr:.4} ({:+.1} %)",
+        (jr / js - 1.0) * 100.0
+    );
     assert!((jr / js - 1.0).abs() < 0.10, "J sim {js} run {jr}");
 }
 
