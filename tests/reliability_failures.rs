@@ -80,12 +80,12 @@ fn every_bad_input_is_one_line_and_exit_code_2() {
         (
             "netem-proxy",
             px(s(&["--loss", "2"])),
-            "scenario: --loss 2 must be a probability in [0, 1]",
+            "scenario: --loss/--loss-up (network.up.loss): 2 must be a probability in [0, 1]",
         ),
         (
             "netem-proxy",
             px(s(&["--loss", "-1"])),
-            "scenario: --loss -1 must be a probability in [0, 1]",
+            "scenario: --loss/--loss-up (network.up.loss): -1 must be a probability in [0, 1]",
         ),
         (
             "netem-proxy",
@@ -100,12 +100,12 @@ fn every_bad_input_is_one_line_and_exit_code_2() {
         (
             "netem-proxy",
             px(s(&["--rate", "0"])),
-            "scenario: --rate 0 must be positive",
+            "scenario: --rate/--rate-up (network.up.rate.bytes_per_s): 0 must be positive",
         ),
         (
             "netem-proxy",
             px(s(&["--rate", "-5"])),
-            "scenario: --rate -5 must be positive",
+            "scenario: --rate/--rate-up (network.up.rate.bytes_per_s): -5 must be positive",
         ),
         (
             "ispace",

@@ -199,8 +199,10 @@ mod tests {
         assert_eq!(o.net_counts, again.net_counts);
         let e = scenario(&["--loss-down".into(), "2".into()]).unwrap_err();
         assert!(
-            // The validator names the value and the direction (not the `-down` flag).
-            format!("{e:#}").contains("--loss 2 must be a probability in [0, 1] (network.down)"),
+            // The validator names both flags that set the value and its scenario key.
+            format!("{e:#}").contains(
+                "--loss/--loss-down (network.down.loss): 2 must be a probability in [0, 1]"
+            ),
             "{e:#}"
         );
     }

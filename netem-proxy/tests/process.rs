@@ -437,7 +437,7 @@ fn malformed_hist_and_bad_flags_exit_2_with_one_line() {
                 "--loss",
                 "-1",
             ],
-            "scenario: --loss -1 must be a probability in [0, 1]",
+            "scenario: --loss/--loss-up (network.up.loss): -1 must be a probability in [0, 1]",
         ),
     ];
     for (args, mention) in cases {

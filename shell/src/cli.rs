@@ -499,7 +499,7 @@ mod tests {
             ),
             (
                 &["--loss-up", "1.5"][..],
-                "--loss 1.5 must be a probability in [0, 1] (network.up)",
+                "--loss/--loss-up (network.up.loss): 1.5 must be a probability in [0, 1]",
             ),
             (
                 &["--vp-k", "1", "--tracker", "vp"][..],

@@ -140,21 +140,46 @@ impl DirImpairments {
 
     /// Check every probability and the rate.
     pub fn validate(&self) -> Result<(), String> {
+        self.check()
+            .map_err(|(setting, msg)| format!("--{setting} {msg}"))
+    }
+
+    /// [`DirImpairments::validate`] for direction `dir` of a scenario: the message names
+    /// both flags that set the value and its scenario key, e.g. `--loss/--loss-down
+    /// (network.down.loss): 2 must be a probability in [0, 1]`.
+    pub fn validate_in(&self, dir: Dir) -> Result<(), String> {
+        self.check().map_err(|(setting, msg)| {
+            let key = match setting {
+                "rate" => "rate.bytes_per_s",
+                "rate-queue" => "rate.queue",
+                other => other,
+            };
+            let flags = if setting == "rate-queue" {
+                "--rate-queue".to_string()
+            } else {
+                format!("--{setting}/--{setting}-{dir}")
+            };
+            format!("{flags} (network.{dir}.{key}): {msg}")
+        })
+    }
+
+    /// The first bad value: its setting's flag name and what is wrong with it.
+    fn check(&self) -> Result<(), (&'static str, String)> {
         for (name, v) in [
             ("loss", self.loss),
             ("duplicate", self.duplicate),
             ("corrupt", self.corrupt),
         ] {
             if !(0.0..=1.0).contains(&v) {
-                return Err(format!("--{name} {v} must be a probability in [0, 1]"));
+                return Err((name, format!("{v} must be a probability in [0, 1]")));
             }
         }
         if let Some(r) = self.rate {
             if !(r.bytes_per_s.is_finite() && r.bytes_per_s > 0.0) {
-                return Err(format!("--rate {} must be positive", r.bytes_per_s));
+                return Err(("rate", format!("{} must be positive", r.bytes_per_s)));
             }
             if r.queue == 0 {
-                return Err("--rate-queue must be at least 1".into());
+                return Err(("rate-queue", "must be at least 1".into()));
             }
         }
         Ok(())

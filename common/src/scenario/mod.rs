@@ -20,7 +20,7 @@ pub use resolve::{load_path, NetworkConfig, ReadFile, Resolved};
 
 use crate::cost::CostWeights;
 use crate::gsm::{FpSource, GainTable};
-use crate::rtt::{DirImpairments, RttSpec, SplitPolicy, MAX_RTT_S};
+use crate::rtt::{Dir, DirImpairments, RttSpec, SplitPolicy, MAX_RTT_S};
 use crate::tracker::{PpParams, QcParams, VpParams};
 use crate::ugv::UgvParams;
 use serde::{Deserialize, Serialize};
@@ -495,9 +495,8 @@ impl Scenario {
         if n.queue == 0 {
             return Err(err("--queue", "network.queue", "must be at least 1"));
         }
-        for (dir, d) in [("up", &n.up), ("down", &n.down)] {
-            d.validate()
-                .map_err(|m| ScenarioError(format!("{m} (network.{dir})")))?;
+        for (dir, d) in [(Dir::Up, &n.up), (Dir::Down, &n.down)] {
+            d.validate_in(dir).map_err(ScenarioError)?;
         }
         Ok(())
     }
