@@ -400,6 +400,7 @@ mod tests {
         }])
         .unwrap_err();
         assert_eq!(e.to_string(), "histogram: bin 1: lo 1 must be < hi 1");
-        assert!(Histogram::new(vec![]).is_err());
+        let e = Histogram::new(vec![]).unwrap_err().to_string();
+        assert_eq!(e, "histogram: no bins");
     }
 }

@@ -385,9 +385,15 @@ mod tests {
         let bursts = losses.windows(2).filter(|w| w[0] && !w[1]).count() as f64;
         let mean_burst = losses.iter().filter(|&&l| l).count() as f64 / bursts;
         assert!((4.0..6.0).contains(&mean_burst), "{mean_burst}");
-        assert!(Gilbert::parse("0.1").is_err());
-        assert!(Gilbert::parse("0.1,2").is_err());
-        assert!(Gilbert::parse("a,b").is_err());
+        let e = Gilbert::parse("0.1").unwrap_err().to_string();
+        assert!(e.contains("expected 2 to 4 comma-separated values"), "{e}");
+        let e = Gilbert::parse("0.1,2").unwrap_err().to_string();
+        assert!(
+            e.contains("every value must be a probability in [0, 1]"),
+            "{e}"
+        );
+        let e = Gilbert::parse("a,b").unwrap_err().to_string();
+        assert!(e.contains("expected p,r[,h,k] as numbers"), "{e}");
         assert_eq!(Gilbert::parse("0.1,0.2,0.9,0.01").unwrap().k, 0.01);
     }
 
@@ -462,15 +468,16 @@ mod tests {
         // At t = 0.15 one has left: room for one more, behind the others.
         let c = imp.apply(0.15, Dir::Up, vec![0; 100], || 0.0).unwrap();
         assert!((c[0].0 - 0.4).abs() < 1e-12);
-        assert!(DirImpairments {
+        let e = DirImpairments {
             rate: Some(RateLimit {
                 bytes_per_s: 0.0,
-                queue: 1
+                queue: 1,
             }),
             ..Default::default()
         }
         .validate()
-        .is_err());
+        .unwrap_err();
+        assert!(e.contains("--rate 0 must be positive"), "{e}");
     }
 
     #[test]

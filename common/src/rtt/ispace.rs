@@ -314,9 +314,27 @@ mod tests {
 
     #[test]
     fn fit_rejects_impossible_targets() {
-        assert!(fit_truncated_lognormal(210_000, 281_000, 1_000, 0.3, 0.01).is_err());
-        assert!(fit_truncated_lognormal(210_000, 281_000, 1_000, 0.25, 0.0).is_err());
-        assert!(fit_truncated_lognormal(210_000, 210_000, 1_000, 0.25, 0.01).is_err());
+        let e = |hi_us, mean, std| {
+            fit_truncated_lognormal(210_000, hi_us, 1_000, mean, std)
+                .unwrap_err()
+                .to_string()
+        };
+        const NEED: &str = "fit failed: need lo < mean < hi and std > 0";
+        // Mean above hi.
+        assert_eq!(
+            e(281_000, 0.3, 0.01),
+            format!("{NEED} (lo 0.21, hi 0.281, mean 0.3, std 0.01)")
+        );
+        // Zero std.
+        assert_eq!(
+            e(281_000, 0.25, 0.0),
+            format!("{NEED} (lo 0.21, hi 0.281, mean 0.25, std 0)")
+        );
+        // Empty range (no bins).
+        assert_eq!(
+            e(210_000, 0.25, 0.01),
+            format!("{NEED} (lo 0.21, hi 0.21, mean 0.25, std 0.01)")
+        );
     }
 
     #[test]

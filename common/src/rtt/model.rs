@@ -205,10 +205,27 @@ mod tests {
             .unwrap_err()
             .to_string()
             .contains("needs the file"));
-        assert!(RttModel::new(&spec, Some("bad"), 0, 0.0).is_err());
+        // "bad" reads as a header word, so the text has no bins.
+        let e = RttModel::new(&spec, Some("bad"), 0, 0.0)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("histogram: no bins"), "{e}");
         let none = RttSpec::None;
-        assert!(RttModel::new(&none, None, 0, -0.1).is_err());
-        assert!(RttModel::new(&none, None, 0, f64::NAN).is_err());
-        assert!(RttModel::new(&RttSpec::Const(-1.0), None, 0, 0.0).is_err());
+        let e = RttModel::new(&none, None, 0, -0.1).unwrap_err().to_string();
+        assert!(
+            e.contains("invalid extra delay '-0.1': must be finite, >= 0"),
+            "{e}"
+        );
+        let e = RttModel::new(&none, None, 0, f64::NAN)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("invalid extra delay 'NaN'"), "{e}");
+        let e = RttModel::new(&RttSpec::Const(-1.0), None, 0, 0.0)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("invalid constant rtt '-1': must be finite, >= 0"),
+            "{e}"
+        );
     }
 }

@@ -204,7 +204,11 @@ mod tests {
             d.tc_command("lo", "ispace", 0.35),
             "tc qdisc add dev lo root netem delay 586900us 12700us distribution ispace"
         );
-        assert!(parse_dist_text("1 2\n40000\n").is_err());
+        let e = parse_dist_text("1 2\n40000\n").unwrap_err().to_string();
+        assert!(
+            e.contains("line 2: '40000' is not a signed 16-bit integer"),
+            "{e}"
+        );
         assert_eq!(netem_table(&Histogram::ispace()), d.to_text("rtt"));
     }
 
@@ -217,7 +221,11 @@ mod tests {
         assert!(d.table.iter().all(|&t| t > i16::MIN));
         let s = netem_dist_from_samples(&[0.2, 0.22, 0.24, 0.26]).unwrap();
         assert_eq!(s.mean_us, 230_000);
-        assert!(netem_dist_from_samples(&[0.2]).is_err());
-        assert!(netem_dist_from_samples(&[0.2, 0.2]).is_err());
+        let e = netem_dist_from_samples(&[0.2]).unwrap_err().to_string();
+        assert!(e.contains("needs at least two finite values"), "{e}");
+        let e = netem_dist_from_samples(&[0.2, 0.2])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("standard deviation of at least 1 us"), "{e}");
     }
 }

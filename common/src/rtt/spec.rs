@@ -205,8 +205,12 @@ mod tests {
         assert_eq!(parse_seconds("0.35s").unwrap(), 0.35);
         assert!((parse_seconds("350ms").unwrap() - 0.35).abs() < 1e-15);
         assert!((parse_seconds("500us").unwrap() - 0.0005).abs() < 1e-15);
-        assert!(parse_seconds("-1ms").is_err());
-        assert!(parse_seconds("1 h").is_err());
-        assert!(parse_seconds("inf").is_err());
+        let e = |s: &str| parse_seconds(s).unwrap_err().to_string();
+        assert_eq!(e("-1ms"), "invalid duration '-1ms': negative");
+        assert_eq!(
+            e("1 h"),
+            "invalid duration '1 h': expected seconds, e.g. 0.2369, 236.9ms or 500us"
+        );
+        assert_eq!(e("inf"), "invalid duration 'inf': not finite");
     }
 }

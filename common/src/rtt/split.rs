@@ -105,16 +105,19 @@ mod tests {
 
     #[test]
     fn rejects_bad() {
-        for s in [
-            "",
-            "up",
-            "fraction:",
-            "fraction:1.5",
-            "fraction:-0.1",
-            "fraction:nan",
-            "fraction:x",
+        const KIND: &str = "expected uplink, downlink or fraction:F";
+        const F: &str = "F must be a number in [0, 1]";
+        for (s, why) in [
+            ("", KIND),
+            ("up", KIND),
+            ("fraction:", F),
+            ("fraction:1.5", F),
+            ("fraction:-0.1", F),
+            ("fraction:nan", F),
+            ("fraction:x", F),
         ] {
-            assert!(SplitPolicy::parse(s).is_err(), "{s}");
+            let e = SplitPolicy::parse(s).unwrap_err().to_string();
+            assert_eq!(e, format!("invalid split policy '{s}': {why}"));
         }
     }
 }

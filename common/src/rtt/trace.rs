@@ -128,7 +128,8 @@ mod tests {
         assert!(e("inf\n").contains("not finite"));
         assert!(e("1e6\n").contains("exceeds"));
         assert!(e("# nothing\n").contains("no values"));
-        assert!(Trace::new(vec![]).is_err());
+        let e = Trace::new(vec![]).unwrap_err().to_string();
+        assert_eq!(e, "trace: no values");
         assert!(Trace::new(vec![0.1, f64::NAN])
             .unwrap_err()
             .to_string()
