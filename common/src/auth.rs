@@ -196,13 +196,23 @@ mod tests {
         for bit in 0..sealed.len() * 8 {
             let mut m = sealed.clone();
             m[bit / 8] ^= 1 << (bit % 8);
-            assert!(open(&key(), &m).is_err(), "bit {bit}");
+            // The magic and the version byte are checked before the tag.
+            let want = match bit / 8 {
+                0..=3 => DecodeError::BadMagic,
+                4 => DecodeError::BadVersion(AUTH_VERSION ^ (1 << (bit % 8))),
+                _ => DecodeError::BadTag,
+            };
+            assert_eq!(open(&key(), &m), Err(want), "bit {bit}");
         }
         // A plain packet, a different key, a truncated tag.
         assert_eq!(open(&key(), &plain), Err(DecodeError::Unauthenticated));
         let other = Key::new(b"another key of 16+ bytes").unwrap();
         assert_eq!(open(&other, &sealed), Err(DecodeError::BadTag));
-        assert!(open(&key(), &sealed[..sealed.len() - 1]).is_err());
+        // Still long enough, so it is the tag check that fails.
+        assert_eq!(
+            open(&key(), &sealed[..sealed.len() - 1]),
+            Err(DecodeError::BadTag)
+        );
         // Without a key, an authenticated packet is not understood.
         assert_eq!(decode(None, &sealed), Err(DecodeError::BadVersion(2)));
     }
@@ -213,7 +223,10 @@ mod tests {
             Key::from_file_bytes(b"short\n").unwrap_err(),
             KeyError::TooShort(5)
         );
-        assert!(Key::from_file_bytes(b"  \n").is_err());
+        assert_eq!(
+            Key::from_file_bytes(b"  \n").unwrap_err(),
+            KeyError::TooShort(0)
+        );
         let k = Key::from_file_bytes(b"0123456789abcdef0123456789abcdef\n").unwrap();
         let mut a = control(1);
         seal(&k, &mut a);

@@ -110,29 +110,45 @@ fn presets() {
 fn validate_rejects_bad_numbers() {
     let base = GsmConfig::default();
     let cases = [
-        GsmConfig {
-            epsilon: 0.0,
-            ..base.clone()
-        },
-        GsmConfig {
-            k_max: f64::NAN,
-            ..base.clone()
-        },
-        GsmConfig {
-            nte_window: 0,
-            ..base.clone()
-        },
-        GsmConfig {
-            gain_table: GainTable::TauFixed(-1.0),
-            ..base.clone()
-        },
-        GsmConfig {
-            gain_table: GainTable::KappaFixed(f64::INFINITY),
-            ..base.clone()
-        },
+        (
+            GsmConfig {
+                epsilon: 0.0,
+                ..base.clone()
+            },
+            "middleware: epsilon 0 must be finite and > 0 (m)",
+        ),
+        (
+            GsmConfig {
+                k_max: f64::NAN,
+                ..base.clone()
+            },
+            "middleware: k_max NaN must be finite and > 0 (m/s)",
+        ),
+        (
+            GsmConfig {
+                nte_window: 0,
+                ..base.clone()
+            },
+            "middleware: nte_window must be at least 1",
+        ),
+        (
+            GsmConfig {
+                gain_table: GainTable::TauFixed(-1.0),
+                ..base.clone()
+            },
+            "gain table: bad delay `-1` in tau=",
+        ),
+        (
+            GsmConfig {
+                gain_table: GainTable::KappaFixed(f64::INFINITY),
+                ..base.clone()
+            },
+            "gain table: bad curvature `inf` in kappa=",
+        ),
     ];
-    for c in cases {
-        assert!(c.validate().is_err(), "{c:?}");
+    for (c, want) in cases {
+        let e = c.validate().unwrap_err().to_string();
+        assert_eq!(e, want, "{c:?}");
     }
 }
 

@@ -73,7 +73,13 @@ fn halfcircle_matches_the_chapter3_formula() {
         assert!((p.curvature(d) - 1.0 / r).abs() < 1e-12);
     }
     assert!(dist(p.end(), [-2.0 * r, 0.0]) < 1e-12);
-    assert!(halfcircle(0.0).is_err() && halfcircle(f64::NAN).is_err());
+    for (r, got) in [(0.0, "0"), (f64::NAN, "NaN")] {
+        let e = halfcircle(r).unwrap_err().to_string();
+        assert_eq!(
+            e,
+            format!("path is invalid: half-circle radius must be finite and > 0 (got {got})")
+        );
+    }
 }
 
 #[test]
@@ -247,20 +253,34 @@ fn from_segments_rejects_bad_input() {
     }])
     .contains("turns"));
     assert!(bad(vec![Segment::Line { length: 1e9 }]).contains("total length"));
-    assert!(Path::from_segments(
+    let e = Path::from_segments(
         "b",
         Pose::new(f64::NAN, 0.0, 0.0),
-        vec![Segment::Line { length: 1.0 }]
+        vec![Segment::Line { length: 1.0 }],
     )
-    .is_err());
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.contains("start pose must be finite") && e.contains("x=NaN"),
+        "{e}"
+    );
 }
 
 #[test]
 fn from_polyline_rejects_bad_input() {
-    assert!(Path::from_polyline("p", &[[0.0, 0.0]]).is_err());
+    let e = Path::from_polyline("p", &[[0.0, 0.0]])
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("a polyline needs at least 2 points (got 1)"),
+        "{e}"
+    );
     let e = Path::from_polyline("p", &[[0.0, 0.0], [1.0, 0.0], [1.0, 0.0]]).unwrap_err();
     assert!(e.to_string().contains("points 2 and 3"));
-    assert!(Path::from_polyline("p", &[[0.0, 0.0], [f64::NAN, 0.0]]).is_err());
+    let e = Path::from_polyline("p", &[[0.0, 0.0], [f64::NAN, 0.0]])
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("point 2: coordinates must be finite"), "{e}");
 }
 
 const TOML_EXAMPLE: &str = "\

@@ -211,8 +211,13 @@ mod tests {
             .to_string();
         assert!(msg.contains("m_c"), "{msg}");
         assert!(!msg.contains('\n'), "{msg}");
-        assert!(UgvParams::from_toml_str("m_c = [").is_err());
-        assert!(UgvParams::from_toml_str("\u{0}\u{ffff}==").is_err());
+        // Syntax errors are parse errors located on their line, not invalid values.
+        for text in ["m_c = [", "\u{0}\u{ffff}=="] {
+            match UgvParams::from_toml_str(text).unwrap_err() {
+                UgvError::Parse(m) => assert!(m.starts_with("line 1: "), "{m}"),
+                e => panic!("{text:?}: {e}"),
+            }
+        }
     }
 
     #[test]
