@@ -196,8 +196,17 @@ mod tests {
     fn lists_parse() {
         assert_eq!(parse_list("x", "1,2.5").unwrap(), vec![1.0, 2.5]);
         assert_eq!(parse_list("x", "0:1:3").unwrap(), vec![0.0, 0.5, 1.0]);
-        assert!(parse_list("x", "a").is_err());
-        assert!(parse_list("x", "0:1:0").is_err());
+        for (s, want) in [
+            ("a", "x: `a` (want numbers a,b,c or lo:hi:n)"),
+            ("0:1:0", "x: `0:1:0`: n must be in 1..=10000"),
+        ] {
+            let e = parse_list("x", s).unwrap_err();
+            assert!(
+                e.downcast_ref::<shell::exit::ConfigError>().is_some(),
+                "{e}"
+            );
+            assert_eq!(e.to_string(), want);
+        }
     }
 
     #[test]

@@ -73,6 +73,6 @@ mod tests {
                 Ok(*x)
             }
         });
-        assert!(e.is_err());
+        assert_eq!(e.unwrap_err().to_string(), "seven");
     }
 }
