@@ -16,7 +16,7 @@
 //! parsing in [`parse`](self::parse).
 //!
 //! Users: `plant_core` (costs, goal), `controller_core` and the trackers (reference
-//! point), and the binaries (loading with `shell::load::path`).
+//! point), and the binaries (loading with `common::scenario::load_path`, through `shell::load`).
 
 mod builtin;
 mod parse;

@@ -251,7 +251,8 @@ pub fn main(args: Args) -> anyhow::Result<()> {
             })
         },
     )?;
-    let path = shell::load::path("ispace")?;
+    // The figures draw the path the rows ran (the builtin one unless --sim-args changes it).
+    let path = resolve(scenario(&patch(0, first_seed))?)?.path;
     let mut csv = String::from(
         "set,label,seeds,j1_mean,j1_std,j2_mean,j2_std,j_mean,j_std,reached_goal_all,rtt_mean_s,j1_pub,j2_pub,j_pub,figure\n",
     );

@@ -106,7 +106,7 @@ pub fn main(a: Args) -> anyhow::Result<()> {
             (v * (1.0 + h), tau, kappa),
             (v * (1.0 - h), tau, kappa),
         ];
-        let robot = shell::load::robot(None)?;
+        let robot = common::ugv::UgvParams::ana2();
         let c = pool::map("empirical", &pts, a.common.threads(), a.common.quiet, |p| {
             Ok(simulated_cost(&robot, p.0, p.1, p.2))
         })?;
@@ -124,7 +124,7 @@ pub fn main(a: Args) -> anyhow::Result<()> {
         let _ = writeln!(md, "```\n{text}```\n");
     }
     if a.grid {
-        let robot = shell::load::robot(None)?;
+        let robot = common::ugv::UgvParams::ana2();
         let vs = [0.1, 0.2, 0.3];
         let taus = [0.1, 0.2, 0.3, 0.4, 0.5];
         let kappas = [1.0, 2.0, 3.0, 4.0, 5.0];
