@@ -14,6 +14,7 @@ use common::rtt::{parse_seconds, DirImpairments, Gilbert, RateLimit, RttSpec, Sp
 use common::scenario::{MiddlewareKind, Resolved, Scenario, TrackerName};
 use std::fmt::Display;
 use std::path::PathBuf;
+use std::str::FromStr;
 use std::sync::OnceLock;
 
 /// The default scenario (for the `[default: ...]` of `--help`).
@@ -179,32 +180,6 @@ fn middleware(s: &str) -> Result<MiddlewareKind, String> {
     s.parse().map_err(|e: common::scenario::ScenarioError| e.0)
 }
 
-fn fp_source(s: &str) -> Result<FpSource, String> {
-    match s {
-        "reference" => Ok(FpSource::Reference),
-        "measured" => Ok(FpSource::Measured),
-        "model" => Ok(FpSource::Model),
-        other => Err(format!("`{other}` (expected reference, measured or model)")),
-    }
-}
-
-fn fp_name(f: FpSource) -> &'static str {
-    match f {
-        FpSource::Reference => "reference",
-        FpSource::Measured => "measured",
-        FpSource::Model => "model",
-    }
-}
-
-fn tracker(s: &str) -> Result<TrackerName, String> {
-    match s {
-        "qc" => Ok(TrackerName::Qc),
-        "pp" => Ok(TrackerName::Pp),
-        "vp" => Ok(TrackerName::Vp),
-        other => Err(format!("`{other}` (expected qc, pp or vp)")),
-    }
-}
-
 /// The controller's settings.
 #[derive(Args, Debug, Clone, Default)]
 #[command(next_help_heading = "Scenario: controller")]
@@ -220,7 +195,7 @@ pub struct ControllerFlags {
     /// NTE window (number of RTTs) [default: the middleware's].
     #[arg(long)]
     pub nte_window: Option<usize>,
-    #[arg(long, value_parser = fp_source, help = h("FP velocity source: measured (the wheel speeds the plant reports), reference (the command being applied, the dissertation's literal FP) or model (the full robot model run forward; what gsm+ always uses)", fp_name(d().controller.fp_source)))]
+    #[arg(long, value_parser = parse_with(FpSource::from_str), help = h("FP velocity source: measured (the wheel speeds the plant reports), reference (the command being applied, the dissertation's literal FP) or model (the full robot model run forward; what gsm+ always uses)", d().controller.fp_source))]
     pub fp_source: Option<FpSource>,
     /// Look-ahead GS: also schedule on the tightest path curvature the robot can reach
     /// before its next command acts.
@@ -228,7 +203,7 @@ pub struct ControllerFlags {
     pub gs_look_ahead: Option<bool>,
     /// Path tracker: qc (Quadratic Curve), pp (Pure Pursuit) or vp (Vector Pursuit,
     /// docs/TRACKERS.md) [default: qc].
-    #[arg(long, value_parser = tracker)]
+    #[arg(long, value_parser = parse_with(TrackerName::from_str))]
     pub tracker: Option<TrackerName>,
     #[arg(long, allow_hyphen_values = true, help = h("QC speed gain alpha (m/s)", d().controller.tracker.qc.alpha))]
     pub alpha: Option<f64>,

@@ -26,3 +26,51 @@ impl FromStr for crate::gsm::GainTable {
         Self::parse(s)
     }
 }
+
+impl crate::gsm::FpSource {
+    /// The name used on the command line and in scenario files.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Reference => "reference",
+            Self::Measured => "measured",
+            Self::Model => "model",
+        }
+    }
+}
+
+impl std::fmt::Display for crate::gsm::FpSource {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl FromStr for crate::gsm::FpSource {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        [Self::Reference, Self::Measured, Self::Model]
+            .into_iter()
+            .find(|v| v.as_str() == s)
+            .ok_or_else(|| format!("`{s}` (expected reference, measured or model)"))
+    }
+}
+
+impl super::TrackerName {
+    /// The name used on the command line and in scenario files.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Qc => "qc",
+            Self::Pp => "pp",
+            Self::Vp => "vp",
+        }
+    }
+}
+
+impl FromStr for super::TrackerName {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        [Self::Qc, Self::Pp, Self::Vp]
+            .into_iter()
+            .find(|v| v.as_str() == s)
+            .ok_or_else(|| format!("`{s}` (expected qc, pp or vp)"))
+    }
+}
