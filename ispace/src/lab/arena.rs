@@ -23,6 +23,10 @@ pub struct Args {
     /// Real-UDP runs per cell on the iSpace and +0.35 s scenarios (`ispace run`).
     #[arg(long, default_value_t = 0)]
     pub real_runs: u64,
+    /// Real-UDP runs at once. Each run's processes mostly sleep (a few % of a core); more at
+    /// once adds host scheduling jitter to every run.
+    #[arg(long, default_value_t = 2)]
+    pub real_jobs: usize,
     /// Quantile of each scenario's RTT law the playout buffer holds commands to.
     #[arg(long, default_value_t = 0.99)]
     pub playout_quantile: f64,
@@ -229,6 +233,30 @@ fn cell_patch(cx: &Cx, s: usize, mw: MiddlewareKind, seed: u64) -> Vec<String> {
     p
 }
 
+/// The host-timing perturbations of the twin check (s): a real run's datagrams and
+/// timers land a fraction of a millisecond off their virtual instants.
+pub const TWIN_PERTURBATIONS: [f64; 4] = [1e-4, 2e-4, 3e-4, 5e-4];
+
+/// `patch` with every delay of the loop `delta` longer: the extra delay of the law, and
+/// the playout buffer's delay where there is one.
+fn perturbed(mut patch: Vec<String>, delta: f64) -> Vec<String> {
+    for flag in ["--extra-delay", "--playout-delay"] {
+        match patch.iter().position(|a| a == flag) {
+            Some(i) => {
+                let v: f64 = patch.get(i + 1).and_then(|v| v.parse().ok()).unwrap_or(0.0);
+                if let Some(slot) = patch.get_mut(i + 1) {
+                    *slot = (v + delta).to_string();
+                }
+            }
+            None if flag == "--extra-delay" => {
+                patch.extend([flag.to_string(), delta.to_string()]);
+            }
+            None => {}
+        }
+    }
+    patch
+}
+
 /// A finished cell of the table.
 struct Cell {
     compensator: String,
@@ -266,6 +294,72 @@ impl Cell {
             "prediction_error_mm": pred,
         })
     }
+}
+
+/// The runs of cell (scenario `s`, compensator `c`) among `jobs` (scenario, compensator,
+/// seed offset) and their results `done`: seed offset and result.
+fn of_cell<'a>(
+    jobs: &'a [(usize, usize, u64)],
+    done: &'a [RunResult],
+    s: usize,
+    c: usize,
+) -> impl Iterator<Item = (u64, &'a RunResult)> {
+    jobs.iter()
+        .zip(done)
+        .filter(move |(j, _)| j.0 == s && j.1 == c)
+        .map(|(j, r)| (j.2, r))
+}
+
+/// One line of `arena.csv`.
+fn csv_row(
+    csv: &mut String,
+    mw: MiddlewareKind,
+    scenario: &str,
+    mode: &str,
+    seed: u64,
+    r: &RunResult,
+) {
+    let pred = r.pred.map_or(String::new(), |p| p.to_string());
+    let _ = writeln!(
+        csv,
+        "{mw},{scenario},{mode},{seed},{},{},{},{},{},{},{pred}",
+        r.reached, r.j, r.j1, r.j2, r.rms, r.worst
+    );
+}
+
+/// The twin agreement of one cell: its real runs (seeds `k` = 0, 1, ... from `--seed`)
+/// against the virtual-time runs of the same seeds and against all of them (`sims`: seed
+/// offset and result), and against the same seeds' virtual runs with every delay
+/// perturbed by [`TWIN_PERTURBATIONS`] (`jittered`). A loop that amplifies small timing
+/// differences scatters its real runs around their virtual twins; the perturbed twins show
+/// by how much, in virtual time.
+fn twin<'a>(
+    mw: &MiddlewareKind,
+    scenario: &str,
+    real: &[RunResult],
+    sims: impl Iterator<Item = (u64, &'a RunResult)>,
+    jittered: &[f64],
+) -> Value {
+    let sims: Vec<(u64, f64)> = sims.map(|(k, r)| (k, r.j)).collect();
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
+    let jr: Vec<f64> = real.iter().map(|r| r.j).collect();
+    let m = real.len() as u64;
+    let same: Vec<f64> = sims.iter().filter(|(k, _)| *k < m).map(|s| s.1).collect();
+    let all: Vec<f64> = sims.iter().map(|s| s.1).collect();
+    let (jr_mean, same_mean, all_mean) = (mean(&jr), mean(&same), mean(&all));
+    json!({
+        "compensator": mw.to_string(), "scenario": scenario, "real_runs": real.len(),
+        "j_real_mean": jr_mean,
+        "j_real_min": jr.iter().copied().fold(f64::INFINITY, f64::min),
+        "j_real_max": jr.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+        "j_sim_same_seeds": same_mean, "j_sim_mean": all_mean,
+        "real_vs_same_seeds": jr_mean / same_mean - 1.0,
+        "real_vs_sim_mean": jr_mean / all_mean - 1.0,
+        "j_sim_perturbed_mean": mean(jittered),
+        "j_sim_perturbed_min": jittered.iter().copied().fold(f64::INFINITY, f64::min),
+        "j_sim_perturbed_max": jittered.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+        "real_vs_perturbed": jr_mean / mean(jittered) - 1.0,
+    })
 }
 
 pub fn main(args: Args) -> anyhow::Result<()> {
@@ -320,24 +414,9 @@ pub fn main(args: Args) -> anyhow::Result<()> {
     );
     for (s, sc) in SCENARIOS.iter().enumerate() {
         for (c, mw) in COMPENSATORS.iter().enumerate() {
-            let rs: Vec<RunResult> = jobs
-                .iter()
-                .zip(&done)
-                .filter(|(j, _)| j.0 == s && j.1 == c)
-                .map(|(j, r)| {
-                    let _ = writeln!(
-                        csv,
-                        "{mw},{},sim,{},{},{},{},{},{},{},{}",
-                        sc.name,
-                        seed0 + j.2,
-                        r.reached,
-                        r.j,
-                        r.j1,
-                        r.j2,
-                        r.rms,
-                        r.worst,
-                        r.pred.map_or(String::new(), |p| p.to_string())
-                    );
+            let rs: Vec<RunResult> = of_cell(&jobs, &done, s, c)
+                .map(|(k, r)| {
+                    csv_row(&mut csv, *mw, sc.name, "sim", seed0 + k, r);
                     *r
                 })
                 .collect();
@@ -349,31 +428,73 @@ pub fn main(args: Args) -> anyhow::Result<()> {
             });
         }
     }
+    let real_jobs: Vec<(usize, usize, u64)> = (0..SCENARIOS.len())
+        .filter(|&s| SCENARIOS[s].real)
+        .flat_map(|s| {
+            (0..COMPENSATORS.len()).flat_map(move |c| (0..args.real_runs).map(move |k| (s, c, k)))
+        })
+        .collect();
+    // The virtual twins of the real runs, each perturbed by a host-sized delay.
+    let jitter_jobs: Vec<(usize, usize, u64, f64)> = real_jobs
+        .iter()
+        .flat_map(|&(s, c, k)| TWIN_PERTURBATIONS.map(|d| (s, c, k, d)))
+        .collect();
+    let jitter_done = pool::map(
+        "arena (twins)",
+        &jitter_jobs,
+        args.common.threads(),
+        args.common.quiet,
+        |&(s, c, k, d)| {
+            sim_run(&perturbed(
+                cell_patch(&cx, s, COMPENSATORS[c], seed0 + k),
+                d,
+            ))
+        },
+    )?;
+    let real_done = pool::map(
+        "arena (real)",
+        &real_jobs,
+        args.real_jobs,
+        args.common.quiet,
+        |&(s, c, k)| {
+            let (sc, mw) = (&SCENARIOS[s], COMPENSATORS[c]);
+            let name = format!("real_{}_{}_{}", sc.name, mw, seed0 + k).replace(['+', '%'], "p");
+            real_run(&out, &name, &cell_patch(&cx, s, mw, seed0 + k))
+        },
+    )?;
+    let mut twins = Vec::new();
     for (s, sc) in SCENARIOS.iter().enumerate().filter(|(_, s)| s.real) {
-        for &mw in COMPENSATORS {
-            let mut rs = Vec::new();
-            for k in 0..args.real_runs {
-                let name =
-                    format!("real_{}_{}_{}", sc.name, mw, seed0 + k).replace(['+', '%'], "p");
-                if !args.common.quiet {
-                    eprintln!("arena: real run {name}");
-                }
-                rs.push(real_run(&out, &name, &cell_patch(&cx, s, mw, seed0 + k))?);
+        for (c, mw) in COMPENSATORS.iter().enumerate() {
+            let rs: Vec<RunResult> = of_cell(&real_jobs, &real_done, s, c)
+                .map(|(k, r)| {
+                    csv_row(&mut csv, *mw, sc.name, "real", seed0 + k, r);
+                    *r
+                })
+                .collect();
+            if rs.is_empty() {
+                continue;
             }
-            if !rs.is_empty() {
-                cells.push(Cell {
-                    compensator: mw.to_string(),
-                    scenario: sc.name.into(),
-                    mode: "real",
-                    runs: rs,
-                });
-            }
+            let sims = of_cell(&jobs, &done, s, c);
+            let jittered: Vec<f64> = jitter_jobs
+                .iter()
+                .zip(&jitter_done)
+                .filter(|(j, _)| j.0 == s && j.1 == c)
+                .map(|(_, r)| r.j)
+                .collect();
+            twins.push(twin(mw, sc.name, &rs, sims, &jittered));
+            cells.push(Cell {
+                compensator: mw.to_string(),
+                scenario: sc.name.into(),
+                mode: "real",
+                runs: rs,
+            });
         }
     }
     let rms0 = zero.rms;
     let result = json!({
         "zero_delay": {"rms_m": zero.rms, "j1": zero.j1, "j2_s": zero.j2},
         "cells": cells.iter().map(|c| c.json(rms0)).collect::<Vec<_>>(),
+        "twins": twins,
     });
     let md = table(&result, &args, &cx.playout, mean_rtt);
     write(&out, "arena.json", &serde_json::to_string_pretty(&result)?)?;
@@ -442,28 +563,40 @@ fn table(result: &Value, args: &Args, playout: &[f64], mean_rtt: f64) -> String 
             f(c, "prediction_error_mm", 1),
         );
     }
-    let twins: Vec<String> = cells
+    let twins: Vec<String> = result["twins"]
+        .as_array()
+        .map_or(&[][..], |v| v)
         .iter()
-        .filter(|c| c["mode"] == "real")
-        .filter_map(|r| {
-            let sim = cells.iter().find(|c| {
-                c["mode"] == "sim"
-                    && c["scenario"] == r["scenario"]
-                    && c["compensator"] == r["compensator"]
-            })?;
-            let (a, b) = (r["j_mean"].as_f64()?, sim["j_mean"].as_f64()?);
-            Some(format!(
-                "| {} | {} | {b:.3} | {a:.3} | {:+.1} % |",
-                r["scenario"].as_str()?,
-                r["compensator"].as_str()?,
-                (a / b - 1.0) * 100.0
-            ))
+        .map(|t| {
+            let n = |k: &str| t[k].as_f64().unwrap_or(f64::NAN);
+            format!(
+                "| {} | {} | {} | {:.3} ({:.3}-{:.3}) | {:.3} | {:+.1} % | {:.3} | {:+.1} % | {:.3} ({:.3}-{:.3}) | {:+.1} % |",
+                t["scenario"].as_str().unwrap_or(""),
+                t["compensator"].as_str().unwrap_or(""),
+                t["real_runs"],
+                n("j_real_mean"),
+                n("j_real_min"),
+                n("j_real_max"),
+                n("j_sim_same_seeds"),
+                n("real_vs_same_seeds") * 100.0,
+                n("j_sim_mean"),
+                n("real_vs_sim_mean") * 100.0,
+                n("j_sim_perturbed_mean"),
+                n("j_sim_perturbed_min"),
+                n("j_sim_perturbed_max"),
+                n("real_vs_perturbed") * 100.0,
+            )
         })
         .collect();
     if !twins.is_empty() {
         let _ = writeln!(
             md,
-            "\nTwin agreement (mean J over real UDP against virtual time):\n\n| scenario | compensator | J sim | J real | real / sim - 1 |\n|---|---|---|---|---|\n{}",
+            "\nTwin agreement (mean J over real UDP against virtual time: the same seeds, all {} seeds, \
+             and the same seeds with every delay {} ms longer):\n\n\
+             | scenario | compensator | real runs | J real mean (min-max) | J sim, same seeds | real / sim - 1 | J sim, all seeds | real / sim - 1 | J sim, perturbed (min-max) | real / perturbed - 1 |\n\
+             |---|---|---|---|---|---|---|---|---|---|\n{}",
+            args.runs,
+            TWIN_PERTURBATIONS.map(|d| format!("{}", d * 1e3)).join(", "),
             twins.join("\n")
         );
     }
@@ -543,5 +676,62 @@ mod tests {
         let (rms, worst) = deviation(&rows, 2.0);
         assert!((rms - (0.25f64 / 3.0).sqrt()).abs() < 1e-12);
         assert_eq!(worst, 0.4);
+    }
+
+    fn run(j: f64) -> RunResult {
+        RunResult {
+            reached: true,
+            j,
+            j1: 0.0,
+            j2: 0.0,
+            rms: 0.0,
+            worst: 0.0,
+            pred: None,
+        }
+    }
+
+    #[test]
+    fn a_twin_compares_the_real_runs_with_their_own_seeds_and_with_all() {
+        let real = [run(2.0), run(4.0)];
+        let sims: Vec<RunResult> = [1.0, 3.0, 5.0, 7.0].map(run).to_vec();
+        let t = twin(
+            &MiddlewareKind::GsmPlus,
+            "ispace",
+            &real,
+            sims.iter().enumerate().map(|(k, r)| (k as u64, r)),
+            &[1.5, 2.5, 3.5],
+        );
+        assert_eq!(t["real_runs"], 2);
+        assert_eq!(
+            (t["j_real_min"].as_f64(), t["j_real_max"].as_f64()),
+            (Some(2.0), Some(4.0))
+        );
+        assert_eq!(t["j_sim_same_seeds"].as_f64(), Some(2.0));
+        assert_eq!(t["real_vs_same_seeds"].as_f64(), Some(0.5));
+        assert_eq!(t["j_sim_mean"].as_f64(), Some(4.0));
+        assert_eq!(t["real_vs_sim_mean"].as_f64(), Some(-0.25));
+        assert_eq!(t["j_sim_perturbed_mean"].as_f64(), Some(2.5));
+        assert_eq!(t["j_sim_perturbed_max"].as_f64(), Some(3.5));
+    }
+
+    #[test]
+    fn a_perturbation_lengthens_every_delay_of_the_loop() {
+        let o = |a: &[&str]| own(a);
+        assert_eq!(
+            perturbed(o(&["--seed", "1"]), 1e-4),
+            o(&["--seed", "1", "--extra-delay", "0.0001"])
+        );
+        assert_eq!(
+            perturbed(
+                o(&["--extra-delay", "0.35", "--playout-delay", "0.622"]),
+                1e-4
+            ),
+            o(&[
+                "--extra-delay",
+                &(0.35 + 1e-4).to_string(),
+                "--playout-delay",
+                &(0.622 + 1e-4).to_string()
+            ])
+        );
     }
 }
