@@ -501,6 +501,19 @@ impl Scenario {
                 format!("{} must be in [0, {MAX_RTT_S}] s", c.playout_delay),
             ));
         }
+        // The buffer (and `hold`) keeps the robot on one command for the playout delay:
+        // a watchdog as short would stop the robot between every two commands.
+        let holds = matches!(c.middleware, MiddlewareKind::Playout | MiddlewareKind::Hold);
+        if holds && c.playout_delay >= p.watchdog {
+            return Err(err(
+                "--playout-delay",
+                "controller.playout_delay",
+                format!(
+                    "{} s must be shorter than the plant's watchdog ({} s, --watchdog) with the {} middleware",
+                    c.playout_delay, p.watchdog, c.middleware
+                ),
+            ));
+        }
         let t = &c.tracker;
         match t.kind {
             TrackerName::Qc => {

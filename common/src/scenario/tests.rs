@@ -151,6 +151,26 @@ fn an_endpoint_does_not_need_the_rtt_file() {
 }
 
 #[test]
+fn a_playout_delay_must_be_shorter_than_the_watchdog() {
+    for mw in ["playout", "hold"] {
+        let text = format!(
+            "[plant]\nwatchdog = 0.5\n[controller]\nmiddleware = \"{mw}\"\nplayout_delay = 0.6\n"
+        );
+        let e = Scenario::from_toml(&text).unwrap_err().to_string();
+        assert!(
+            e.contains("--playout-delay") && e.contains("watchdog"),
+            "{e}"
+        );
+    }
+    let ok =
+        "[plant]\nwatchdog = 1.2\n[controller]\nmiddleware = \"playout\"\nplayout_delay = 0.6\n";
+    assert!(Scenario::from_toml(ok).is_ok());
+    // Other middlewares do not hold commands: the setting is unused and not checked.
+    let gsm = "[plant]\nwatchdog = 0.5\n[controller]\nplayout_delay = 0.6\n";
+    assert!(Scenario::from_toml(gsm).is_ok());
+}
+
+#[test]
 fn the_playout_delay_reaches_the_plant_only_with_the_playout_middleware() {
     let mut s =
         Scenario::from_toml("[controller]\nmiddleware = \"playout\"\nplayout_delay = 0.3\n")
