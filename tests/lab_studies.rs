@@ -233,8 +233,6 @@ fn tune_json_has_the_table_and_the_qc_fit() {
     }
     // The floor is below the step: the smallest circle's d0* at s_UGV = 0.01 m.
     assert!(cell(0, 0) < s_ugv[0], "{}", cell(0, 0));
-    let passes = v["qc_passes"].as_array().unwrap();
-    assert_eq!(passes.len(), 7);
     let help = Command::new(bin("ispace"))
         .args(["lab", "tune", "--help"])
         .output()
@@ -244,6 +242,7 @@ fn tune_json_has_the_table_and_the_qc_fit() {
     assert!(!fits.is_empty());
     for f in fits {
         assert!(f["d_max"].as_f64().unwrap() > 0.0 && f["d_min"].as_f64().unwrap() > 0.0);
+        assert!(f["clamped"].is_boolean(), "{f}");
     }
     // VP: a table at its gain k; a k outside its domain is a config error.
     let o = Command::new(bin("ispace"))

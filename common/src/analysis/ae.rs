@@ -10,24 +10,24 @@
 //! the point of the circle at its look-ahead distance ahead; no such point (the robot is
 //! farther than the look-ahead from the path) rejects this `d0`. The tracker's command
 //! gives the curvature and the fraction of `s` moved (its speed over its nominal speed:
-//! QC's `1 / (1 + |A|)`), and the robot moves along that arc. The state `x_b` = [signed
-//! distance to the circle (outside > 0), heading] is read off.
-//!
-//! QC's look-ahead is its own law, `d0 = d_max / (1 + beta |A|)` clamped at `d_min`, with
-//! `A` carried from the previous period (dissertation Eqn. 1, `docs/TRACKERS.md`). The
-//! candidate `d0` is the look-ahead this law gives on the circle, where the robot turns on
-//! the path's radius and `A = 1/(2 R_path)`: `d_max = d0 (1 + beta / (2 R_path))`, with
-//! `beta` and `d_min` ([`QcShape`]) those of the fitted law; [`qc_row`] iterates table and
-//! fit to a fixed point, starting from a constant look-ahead (`beta = 0`).
+//! QC's `1 / (1 + |A|)`, with this period's `A`), and the robot moves along that arc. The
+//! state `x_b` = [signed distance to the circle (outside > 0), heading] is read off; it is
+//! the map's whole state: the look-ahead is the parameter `d0` in every period (for QC the
+//! look-ahead its law `d0 = d_max / (1 + beta |A|)`, dissertation Eqn. 1, gives on this
+//! circle, where `A = 1/(2 R_path)`; the law's `d_max`, `beta`, `d_min` are what the table
+//! is fitted to, [`fit_dmax_beta`]).
 //!
 //! `d0*` for `(R_path, s)`: among the candidates ([`candidates`], any length, shorter than
 //! the step included), those whose steady state `x_b*` has `|x_b*| <= epsilon_e` and which
-//! never get rejected; the one that converges (to within [`SETTLE_FRACTION`] of the start
-//! offset from `x_b*`, for good) in the fewest steps from the start state
-//! ([`START_FRACTION`] of `s` outside the circle, tangent heading); ties go to the smaller
-//! `|x_b*|`. Start offset and tolerance scale with the step, so the criterion has no floor
-//! of its own: on a straight path the map is the same at every scale.
-//! With a [`Lag`] the step is not the nominal `s`: see [`trial_lag`].
+//! never get rejected; on the ideal map the one that converges fastest, i.e. whose
+//! contraction per period near `x_b*` ([`Trial::rate`], the spectral radius of the map's
+//! Jacobian there) is smallest: that is the fewest steps to settle into any band as the
+//! band shrinks, with no band, no start state and no ties. The grid's minimum is refined
+//! between its two neighbours ([`best_d0_lag`]). With a [`Lag`] the state also holds the
+//! speeds, whose own lag bounds the rate from below whatever the look-ahead, so the lagged
+//! map ranks by the steps to settle (to within [`SETTLE_FRACTION`] of the start offset
+//! from `x_b*`, for good, counted fractionally) from the start state ([`START_FRACTION`]
+//! of `s` outside the circle, tangent heading); see [`trial_lag`].
 //! VP's `d0*` is for a fixed gain `k` (the caller's).
 
 use crate::analysis::ae_lag::{advance, Lag, Speeds};
@@ -50,39 +50,17 @@ pub const MAX_STEPS: usize = 2000;
 /// this many steps has reached its steady state.
 const STILL_STEPS: usize = 20;
 const STILL: f64 = 1e-4;
-
-/// QC's look-ahead law in the map beyond the candidate `d0`: `beta` and `d_min`.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct QcShape {
-    pub beta: f64,
-    pub d_min: f64,
-}
-
-impl QcShape {
-    /// A constant look-ahead (`beta = 0`, no clamp): the first pass of [`qc_row`].
-    pub const CONSTANT: Self = Self {
-        beta: 0.0,
-        d_min: 0.0,
-    };
-
-    /// The QC parameters (speed gain 1) whose look-ahead at `A = 1/(2 r_path)` is `d0`;
-    /// `d_min` is capped at `d0`.
-    pub fn params(&self, d0: f64, r_path: f64) -> QcParams {
-        QcParams {
-            alpha: 1.0,
-            d_max: d0 * (1.0 + self.beta / (2.0 * r_path)),
-            d_min: self.d_min.min(d0),
-            beta: self.beta,
-        }
-    }
-}
+/// Central-difference step of the map's Jacobian (m for the distance, rad for the heading).
+const JACOBIAN_STEP: f64 = 1e-7;
+/// Golden-section iterations refining the ideal map's `d0*` between its grid neighbours.
+const REFINE_STEPS: usize = 40;
 
 /// The tracker whose look-ahead is tuned.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub enum Algorithm {
     Pp,
-    /// Quadratic Curve with its look-ahead law's `beta`, `d_min`.
-    Qc(QcShape),
+    /// Quadratic Curve: the look-ahead `d0` held, its speed law `1/(1 + |A|)` per period.
+    Qc,
     /// Vector Pursuit with gain `k`.
     Vp {
         k: f64,
@@ -91,7 +69,7 @@ pub enum Algorithm {
 
 impl Algorithm {
     pub fn is_qc(&self) -> bool {
-        matches!(self, Algorithm::Qc(_))
+        matches!(self, Algorithm::Qc)
     }
 }
 
@@ -103,8 +81,13 @@ pub struct Trial {
     pub steady: f64,
     /// Steps to settle, `None` if it never did.
     pub steps: Option<usize>,
-    /// Steps to settle counted fractionally (the ranking; infinite if it never did).
+    /// Steps to settle counted fractionally (the lagged map's ranking; infinite if it
+    /// never did).
     pub rank: f64,
+    /// Ideal map: the spectral radius of the map's Jacobian at its fixed point, the
+    /// contraction of the error per period near it (the ranking); infinite when there is
+    /// no fixed point (a limit cycle) and on the lagged map.
+    pub rate: f64,
     pub rejected: bool,
 }
 
@@ -115,8 +98,21 @@ impl Trial {
             steady: f64::NAN,
             steps: None,
             rank: f64::INFINITY,
+            rate: f64::INFINITY,
             rejected,
         }
+    }
+
+    /// The run from the start state settled within `eps_e` of the circle, never
+    /// rejected (the lagged map's condition).
+    fn qualifies(&self, eps_e: f64) -> bool {
+        !self.rejected && self.steps.is_some() && self.steady.abs() <= eps_e
+    }
+
+    /// The ideal map's fixed point is within `eps_e` of the circle and attracts
+    /// (`rate < 1`), `d0` admissible there and around it.
+    fn contracts(&self, eps_e: f64) -> bool {
+        self.rate < 1.0 && self.steady.abs() <= eps_e
     }
 }
 
@@ -133,38 +129,159 @@ fn circle(r: f64) -> Option<Path> {
     .ok()
 }
 
-/// The tracker's look-ahead for this period.
-fn look_ahead(alg: Algorithm, d0: f64, r_path: f64, a_prev: f64) -> f64 {
-    match alg {
-        Algorithm::Qc(shape) => shape.params(d0, r_path).look_ahead(a_prev),
-        _ => d0,
-    }
-}
-
-/// One decision of the tracker for the robot at `pose` (the circle anchored at the
-/// robot's projection); QC's `A` is carried in `a_prev`. Returns the curvature and the
-/// fraction of the nominal step moved.
-fn decide(
-    alg: Algorithm,
-    d0: f64,
-    r_path: f64,
-    a_prev: &mut f64,
-    pose: Pose,
-    path: &Path,
-) -> (f64, f64) {
+/// One decision of the tracker with look-ahead `d0` for the robot at `pose` (the circle
+/// anchored at the robot's projection). Returns the curvature and the fraction of the
+/// nominal step moved.
+fn decide(alg: Algorithm, d0: f64, pose: Pose, path: &Path) -> (f64, f64) {
     let out: TrackerOutput = match alg {
         Algorithm::Pp => PurePursuit::new(PpParams { d0, speed: 1.0 }).compute(pose, path),
         Algorithm::Vp { k } => {
             VectorPursuit::new(VpParams { d0, speed: 1.0, k }).compute(pose, path)
         }
-        Algorithm::Qc(shape) => {
-            let mut qc = QuadraticCurve::with_last_a(shape.params(d0, r_path), *a_prev);
-            let out = qc.compute(pose, path);
-            *a_prev = qc.last_a();
-            out
-        }
+        // The law with its look-ahead held at d0 (beta 0, d_max = d_min = d0).
+        Algorithm::Qc => QuadraticCurve::new(QcParams {
+            alpha: 1.0,
+            d_max: d0,
+            d_min: d0,
+            beta: 0.0,
+        })
+        .compute(pose, path),
     };
     (out.curvature, out.cmd.v)
+}
+
+/// The robot's world pose `(x, y, phi)`.
+type World = (f64, f64, f64);
+
+/// The period's curvature and distance for the robot at `w`, `None` when `d0` is
+/// rejected there: no reference point, or a step that reaches it within one period.
+fn command(
+    alg: Algorithm,
+    path: &Path,
+    r_path: f64,
+    s: f64,
+    d0: f64,
+    w: World,
+) -> Option<(f64, f64)> {
+    let (x, y, phi) = w;
+    reference(r_path, x, y, d0)?;
+    // The robot in the frame where its projection on the circle is the path's start.
+    let pose = Pose::new(x.hypot(y), 0.0, phi - y.atan2(x));
+    let (kappa, frac) = decide(alg, d0, pose, path);
+    let step = s * frac;
+    (step < d0).then_some((kappa, step))
+}
+
+/// Along the arc of curvature `kappa` by `step` from `w`.
+fn arc(w: World, kappa: f64, step: f64) -> World {
+    let (x, y, phi) = w;
+    let dphi = step * kappa;
+    let chord = if dphi.abs() < 1e-12 {
+        step
+    } else {
+        2.0 * (dphi / 2.0).sin() / kappa
+    };
+    (
+        x + chord * (phi + dphi / 2.0).cos(),
+        y + chord * (phi + dphi / 2.0).sin(),
+        phi + dphi,
+    )
+}
+
+/// `x_b` of the world pose: signed distance to the circle and heading relative to its
+/// tangent.
+fn state(w: World, r_path: f64) -> [f64; 2] {
+    let (x, y, phi) = w;
+    [
+        x.hypot(y) - r_path,
+        crate::geom::wrap_angle(phi - y.atan2(x) - FRAC_PI_2),
+    ]
+}
+
+/// One step of the ideal map `f_b` from the state `xb` (by symmetry, at the circle's
+/// start); `None` when `d0` is rejected there.
+fn ideal_step(
+    alg: Algorithm,
+    path: &Path,
+    r_path: f64,
+    s: f64,
+    d0: f64,
+    xb: [f64; 2],
+) -> Option<[f64; 2]> {
+    let w = (r_path + xb[0], 0.0, FRAC_PI_2 + xb[1]);
+    let (kappa, step) = command(alg, path, r_path, s, d0, w)?;
+    Some(state(arc(w, kappa, step), r_path))
+}
+
+/// The ideal map's Jacobian at `xb` (central differences); `None` if a neighbouring
+/// state is rejected.
+fn jacobian(
+    alg: Algorithm,
+    path: &Path,
+    r_path: f64,
+    s: f64,
+    d0: f64,
+    xb: [f64; 2],
+) -> Option<[[f64; 2]; 2]> {
+    let mut j = [[0.0; 2]; 2];
+    for col in 0..2 {
+        let (mut up, mut down) = (xb, xb);
+        up[col] += JACOBIAN_STEP;
+        down[col] -= JACOBIAN_STEP;
+        let fu = ideal_step(alg, path, r_path, s, d0, up)?;
+        let fd = ideal_step(alg, path, r_path, s, d0, down)?;
+        for row in 0..2 {
+            j[row][col] = (fu[row] - fd[row]) / (2.0 * JACOBIAN_STEP);
+        }
+    }
+    Some(j)
+}
+
+/// Newton iterations of [`fixed_point`] at most.
+const NEWTON_STEPS: usize = 50;
+
+/// The ideal map's fixed point `x_b* = f_b(x_b*)` by Newton's method from `start`, and
+/// the spectral radius of the Jacobian there; `None` when Newton leaves the states where
+/// `d0` is admissible (a reference point the robot does not reach within the period) or
+/// does not converge.
+fn fixed_point(
+    alg: Algorithm,
+    path: &Path,
+    r_path: f64,
+    s: f64,
+    d0: f64,
+    start: [f64; 2],
+) -> Option<([f64; 2], f64)> {
+    let mut x = start;
+    for _ in 0..NEWTON_STEPS {
+        let f = ideal_step(alg, path, r_path, s, d0, x)?;
+        let g = [f[0] - x[0], f[1] - x[1]];
+        let j = jacobian(alg, path, r_path, s, d0, x)?;
+        if g[0].abs() < 1e-13 && g[1].abs() < 1e-12 {
+            return Some((x, spectral_radius(j)));
+        }
+        // (J - I) dx = g.
+        let m = [[j[0][0] - 1.0, j[0][1]], [j[1][0], j[1][1] - 1.0]];
+        let det = m[0][0] * m[1][1] - m[0][1] * m[1][0];
+        if det.abs() < 1e-300 || !det.is_finite() {
+            return None;
+        }
+        x[0] -= (m[1][1] * g[0] - m[0][1] * g[1]) / det;
+        x[1] -= (-m[1][0] * g[0] + m[0][0] * g[1]) / det;
+    }
+    None
+}
+
+/// The largest eigenvalue modulus of a 2 x 2 matrix.
+fn spectral_radius(j: [[f64; 2]; 2]) -> f64 {
+    let half_tr = (j[0][0] + j[1][1]) / 2.0;
+    let det = j[0][0] * j[1][1] - j[0][1] * j[1][0];
+    let disc = half_tr * half_tr - det;
+    if disc >= 0.0 {
+        half_tr.abs() + disc.sqrt()
+    } else {
+        det.sqrt()
+    }
 }
 
 /// Reference point ahead on the circle `|p| = r` at distance `d0` from `(x, y)`: `None`
@@ -194,70 +311,81 @@ pub fn trial_lag(alg: Algorithm, r_path: f64, s: f64, d0: f64, lag: Option<Lag>)
     let Some(path) = circle(r_path) else {
         return Trial::failed(d0, true);
     };
+    let (run, settled) = transient(alg, &path, r_path, s, d0, lag);
+    if lag.is_some() {
+        return run;
+    }
+    // The ideal map's fixed point, from the tangent state on the circle (or where the
+    // run settled), and its rate; admissible there whatever the run from the start did.
+    let local = fixed_point(alg, &path, r_path, s, d0, [0.0, 0.0])
+        .or_else(|| settled.and_then(|x| fixed_point(alg, &path, r_path, s, d0, x)));
+    match local {
+        Some((x, rate)) if rate < 1.0 => Trial {
+            steady: x[0],
+            rate,
+            ..run
+        },
+        _ => Trial {
+            rate: f64::INFINITY,
+            ..run
+        },
+    }
+}
+
+/// The run of the map from the start state: the trial by the steps to settle (its `rate`
+/// infinite) and the state it settled in.
+fn transient(
+    alg: Algorithm,
+    path: &Path,
+    r_path: f64,
+    s: f64,
+    d0: f64,
+    lag: Option<Lag>,
+) -> (Trial, Option<[f64; 2]>) {
     let offset = START_FRACTION * s;
     let tol = SETTLE_FRACTION * offset;
-    let (mut x, mut y, mut phi) = (r_path + offset, 0.0, FRAC_PI_2);
-    // QC starts as if turning on the path's radius (the tangent heading's steady A).
-    let mut a_prev = 1.0 / (2.0 * r_path);
+    let mut w: World = (r_path + offset, 0.0, FRAC_PI_2);
     let mut speeds = Speeds::default();
     let mut hist = Vec::with_capacity(MAX_STEPS);
-    let (mut still, mut prev) = (0, (f64::NAN, f64::NAN));
+    let (mut still, mut prev) = (0, [f64::NAN, f64::NAN]);
     for _ in 0..MAX_STEPS {
-        let look = look_ahead(alg, d0, r_path, a_prev);
-        if reference(r_path, x, y, look).is_none() {
-            return Trial::failed(d0, true);
+        let Some((kappa, step)) = command(alg, path, r_path, s, d0, w) else {
+            return (Trial::failed(d0, true), None);
+        };
+        w = match lag {
+            Some(lag) => {
+                let v = step / lag.period;
+                let mut pose = w;
+                speeds = advance(lag, speeds, v, v * kappa, &mut pose);
+                pose
+            }
+            None => arc(w, kappa, step),
+        };
+        let xb = state(w, r_path);
+        if !xb[0].is_finite() || xb[0].abs() > 10.0 * r_path {
+            return (Trial::failed(d0, false), None);
         }
-        // The robot in the frame where its projection on the circle is the path's start.
-        let theta = y.atan2(x);
-        let pose = Pose::new(x.hypot(y), 0.0, phi - theta);
-        let (kappa, frac) = decide(alg, d0, r_path, &mut a_prev, pose, &path);
-        let step = s * frac;
-        // The robot must not pass its reference point within one period.
-        if step >= look {
-            return Trial::failed(d0, true);
-        }
-        if let Some(lag) = lag {
-            let v = step / lag.period;
-            let mut pose = (x, y, phi);
-            speeds = advance(lag, speeds, v, v * kappa, &mut pose);
-            (x, y, phi) = pose;
-        } else {
-            let dphi = step * kappa;
-            let chord = if dphi.abs() < 1e-12 {
-                step
-            } else {
-                2.0 * (dphi / 2.0).sin() / kappa
-            };
-            x += chord * (phi + dphi / 2.0).cos();
-            y += chord * (phi + dphi / 2.0).sin();
-            phi += dphi;
-        }
-        let xb = (x * x + y * y).sqrt() - r_path;
-        if !xb.is_finite() || xb.abs() > 10.0 * r_path {
-            return Trial::failed(d0, false);
-        }
-        hist.push(xb);
-        // Heading relative to the tangent.
-        let phib = crate::geom::wrap_angle(phi - y.atan2(x) - FRAC_PI_2);
-        if (xb - prev.0).abs() <= STILL * tol && (phib - prev.1).abs() <= STILL * tol / s {
+        hist.push(xb[0]);
+        if (xb[0] - prev[0]).abs() <= STILL * tol && (xb[1] - prev[1]).abs() <= STILL * tol / s {
             still += 1;
         } else {
             still = 0;
         }
-        prev = (xb, phib);
+        prev = xb;
         if still >= STILL_STEPS {
             break;
         }
     }
-    let steady = if still >= STILL_STEPS {
-        prev.0
+    let settled = still >= STILL_STEPS;
+    let steady = if settled {
+        prev[0]
     } else {
         // Steady state: mean of the last 10 % (a small limit cycle averages out).
         let tail = &hist[hist.len() * 9 / 10..];
         let steady = tail.iter().sum::<f64>() / tail.len() as f64;
         let spread = tail.iter().map(|v| (v - steady).abs()).fold(0.0, f64::max);
         if spread > tol {
-            return Trial::failed(d0, false);
+            return (Trial::failed(d0, false), None);
         }
         steady
     };
@@ -278,13 +406,15 @@ pub fn trial_lag(alg: Algorithm, r_path: f64, s: f64, d0: f64, lag: Option<Lag>)
     } else {
         steps as f64
     };
-    Trial {
+    let trial = Trial {
         d0,
         steady,
         steps: Some(steps),
         rank,
+        rate: f64::INFINITY,
         rejected: false,
-    }
+    };
+    (trial, settled.then_some(prev))
 }
 
 /// Candidates per decade of [`candidates`].
@@ -303,7 +433,9 @@ pub fn best_d0(alg: Algorithm, r_path: f64, s: f64, eps_e: f64) -> Option<Trial>
     best_d0_lag(alg, r_path, s, eps_e, None)
 }
 
-/// As [`best_d0`], on the map with the speed lag `lag` (`None`: the ideal map).
+/// As [`best_d0`], on the map with the speed lag `lag` (`None`: the ideal map, whose
+/// grid minimum of [`Trial::rate`] is refined by golden section between its two
+/// neighbouring candidates; the refined `d0` replaces it only where it contracts faster).
 pub fn best_d0_lag(
     alg: Algorithm,
     r_path: f64,
@@ -311,19 +443,63 @@ pub fn best_d0_lag(
     eps_e: f64,
     lag: Option<Lag>,
 ) -> Option<Trial> {
-    candidates()
-        .into_iter()
-        .map(|d0| trial_lag(alg, r_path, s, d0, lag))
-        .filter(|t| !t.rejected && t.steps.is_some() && t.steady.abs() <= eps_e)
-        .min_by(|a, b| {
+    let grid = candidates();
+    let trials: Vec<Trial> = grid
+        .iter()
+        .map(|d0| trial_lag(alg, r_path, s, *d0, lag))
+        .collect();
+    let ok = |t: &&Trial| t.qualifies(eps_e);
+    if lag.is_some() {
+        return trials.iter().filter(ok).copied().min_by(|a, b| {
             a.rank
                 .total_cmp(&b.rank)
                 .then(a.steady.abs().total_cmp(&b.steady.abs()))
-        })
+        });
+    }
+    let (i, best) = trials
+        .iter()
+        .enumerate()
+        .filter(|(_, t)| t.contracts(eps_e))
+        .min_by(|a, b| a.1.rate.total_cmp(&b.1.rate))?;
+    let lo = grid[i.saturating_sub(1)];
+    let hi = grid[(i + 1).min(grid.len() - 1)];
+    let at = |d0: f64| {
+        let t = trial(alg, r_path, s, d0);
+        t.contracts(eps_e).then_some(t)
+    };
+    let refined = golden_min(lo, hi, REFINE_STEPS, |d0| {
+        at(d0).map_or(f64::INFINITY, |t| t.rate)
+    });
+    Some(match at(refined) {
+        Some(t) if t.rate < best.rate => t,
+        _ => *best,
+    })
 }
 
-/// QC's `d0 = d_max / (1 + beta |A|)` fitted, per step `s`, over the circles, with
-/// `A = 1 / (2 R_path)`: least squares of `1/d0 = 1/d_max + (beta/d_max) A`.
+/// The minimiser of `f` on `[lo, hi]` by golden-section search (`n` iterations).
+fn golden_min(mut lo: f64, mut hi: f64, n: usize, f: impl Fn(f64) -> f64) -> f64 {
+    let g = (5f64.sqrt() - 1.0) / 2.0;
+    let (mut c, mut d) = (hi - g * (hi - lo), lo + g * (hi - lo));
+    let (mut fc, mut fd) = (f(c), f(d));
+    for _ in 0..n {
+        if fc < fd {
+            (hi, d, fd) = (d, c, fc);
+            c = hi - g * (hi - lo);
+            fc = f(c);
+        } else {
+            (lo, c, fc) = (c, d, fd);
+            d = lo + g * (hi - lo);
+            fd = f(d);
+        }
+    }
+    (lo + hi) / 2.0
+}
+
+/// QC's law `d0 = max(d_min, d_max / (1 + beta |A|))` (dissertation Eqn. 1, with its
+/// clamp) fitted, per step `s`, to the `d0*` of the circles, with `A = 1 / (2 R_path)`.
+/// `d_min` is the smallest circle's `d0*`, the clamp: the law holds its look-ahead there;
+/// `d_max` and `beta` are the least squares of `1/d0 = 1/d_max + (beta/d_max) A` over the
+/// other circles, where the look-ahead is the unclamped law.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct DmaxBeta {
     pub s_ugv: f64,
@@ -331,89 +507,64 @@ pub struct DmaxBeta {
     pub beta: f64,
     /// `d0*` of the smallest circle.
     pub d_min: f64,
+    /// The fitted law at the smallest circle is at most `d_min` (the clamp is what holds
+    /// there, as the reading assumes); false when the unclamped law would be longer.
+    pub clamped: bool,
 }
 
+/// [`DmaxBeta`] from one step's column; `None` with fewer than two circles beyond the
+/// smallest that have a value.
 pub fn fit_dmax_beta(s_ugv: f64, r_path: &[f64], d0: &[Option<f64>]) -> Option<DmaxBeta> {
-    let pts: Vec<(f64, f64, f64)> = r_path
+    let mut pts: Vec<(f64, f64)> = r_path
         .iter()
         .zip(d0)
-        .filter_map(|(r, d)| d.map(|d| (1.0 / (2.0 * r), 1.0 / d, *r)))
+        .filter_map(|(r, d)| d.map(|d| (*r, d)))
         .collect();
-    if pts.len() < 2 {
+    pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let (&(r_min, d_min), rest) = pts.split_first()?;
+    let xy: Vec<(f64, f64)> = rest
+        .iter()
+        .map(|(r, d)| (1.0 / (2.0 * r), 1.0 / d))
+        .collect();
+    if xy.len() < 2 {
         return None;
     }
-    let n = pts.len() as f64;
-    let (sx, sy) = pts.iter().fold((0.0, 0.0), |a, p| (a.0 + p.0, a.1 + p.1));
+    let n = xy.len() as f64;
+    let (sx, sy) = xy.iter().fold((0.0, 0.0), |a, p| (a.0 + p.0, a.1 + p.1));
     let (mx, my) = (sx / n, sy / n);
-    let sxx: f64 = pts.iter().map(|p| (p.0 - mx).powi(2)).sum();
-    let sxy: f64 = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
+    let sxx: f64 = xy.iter().map(|p| (p.0 - mx).powi(2)).sum();
+    let sxy: f64 = xy.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
     if sxx <= 0.0 {
         return None;
     }
     let slope = sxy / sxx;
-    let icpt = my - slope * mx;
-    let d_max = 1.0 / icpt;
-    let smallest = pts.iter().min_by(|a, b| a.2.total_cmp(&b.2))?;
+    let d_max = 1.0 / (my - slope * mx);
+    let beta = slope * d_max;
+    let at_smallest = d_max / (1.0 + beta / (2.0 * r_min));
     Some(DmaxBeta {
         s_ugv,
         d_max,
-        beta: slope * d_max,
-        d_min: 1.0 / smallest.1,
+        beta,
+        d_min,
+        clamped: at_smallest <= d_min * (1.0 + 1e-9),
     })
 }
 
-/// Passes of [`qc_row`] at most.
-pub const MAX_PASSES: usize = 6;
-/// [`qc_row`] has converged when the fitted `beta` is within this of the law the pass ran
-/// and `d_min` is the same.
-pub const BETA_TOL: f64 = 0.005;
-
-/// One `s_UGV` column of QC's table and its fit, with the map's look-ahead law the fitted
-/// one: `d0*` per circle, the fit, and the passes it took.
+/// One `s_UGV` column of QC's table and its fit.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct QcRow {
     pub d0: Vec<Option<f64>>,
     pub fit: Option<DmaxBeta>,
-    /// The law the last pass ran with.
-    pub shape: QcShape,
-    pub passes: usize,
-    /// The last pass's fit is the law it ran (a fixed point); false when the fit still
-    /// moved after [`MAX_PASSES`] (the candidates' 2.3 % steps can make it cycle).
-    pub converged: bool,
 }
 
-/// QC's `d0*` over `r_path` at step `s` and its fit, iterated: pass 1 runs a constant
-/// look-ahead ([`QcShape::CONSTANT`]), each next pass the law fitted by the previous one
-/// (`beta >= 0`), until the fit's `beta` moves by less than [`BETA_TOL`] and `d_min`
-/// stays, or [`MAX_PASSES`].
+/// QC's `d0*` over `r_path` at step `s` and its fit ([`fit_dmax_beta`]).
 pub fn qc_row(r_path: &[f64], s: f64, eps_e: f64, lag: Option<Lag>) -> QcRow {
-    let mut shape = QcShape::CONSTANT;
-    let mut passes = 0;
-    loop {
-        passes += 1;
-        let d0: Vec<Option<f64>> = r_path
-            .iter()
-            .map(|r| best_d0_lag(Algorithm::Qc(shape), *r, s, eps_e, lag).map(|t| t.d0))
-            .collect();
-        let fit = fit_dmax_beta(s, r_path, &d0);
-        let next = fit.map(|f| QcShape {
-            beta: f.beta.max(0.0),
-            d_min: f.d_min,
-        });
-        let converged = next.is_none_or(|n| {
-            (n.beta - shape.beta).abs() < BETA_TOL && (n.d_min - shape.d_min).abs() < 1e-12
-        });
-        if converged || passes >= MAX_PASSES {
-            return QcRow {
-                d0,
-                fit,
-                shape,
-                passes,
-                converged,
-            };
-        }
-        shape = next.unwrap_or(shape);
-    }
+    let d0: Vec<Option<f64>> = r_path
+        .iter()
+        .map(|r| best_d0_lag(Algorithm::Qc, *r, s, eps_e, lag).map(|t| t.d0))
+        .collect();
+    let fit = fit_dmax_beta(s, r_path, &d0);
+    QcRow { d0, fit }
 }
 
 #[cfg(test)]
@@ -428,7 +579,7 @@ mod tests {
         // circle itself: the map's fixed point is exactly on the path.
         assert!(t.steady.abs() < 1e-6, "{t:?}");
         // QC's parabola is not an arc of the circle: it settles off it, but close.
-        let q = trial(Algorithm::Qc(QcShape::CONSTANT), 1.2, 0.01, 0.2);
+        let q = trial(Algorithm::Qc, 1.2, 0.01, 0.2);
         assert!(q.steps.is_some() && q.steady.abs() < 0.05, "{q:?}");
     }
 
@@ -438,7 +589,7 @@ mod tests {
         assert!(trial(Algorithm::Pp, 0.6, 0.05, 0.04).rejected);
         assert!(!trial(Algorithm::Pp, 0.6, 0.05, 0.06).rejected);
         // QC moves s / (1 + |A|): on the small circle a look-ahead below s is admissible.
-        let q = trial(Algorithm::Qc(QcShape::CONSTANT), 0.15, 0.05, 0.03);
+        let q = trial(Algorithm::Qc, 0.15, 0.05, 0.03);
         assert!(!q.rejected && q.steps.is_some(), "{q:?}");
     }
 
@@ -446,46 +597,50 @@ mod tests {
     fn one_step_of_the_map_is_one_step_of_the_qc_tracker_on_a_circle() {
         // The builtin halfcircle (R 1 m, centre (-1, 0), start at the origin heading +y),
         // the robot 1 cm outside its start, heading along the tangent: the controller's
-        // tracker navigating the real path.
+        // tracker navigating the real path, with Chapter V's law (its first look-ahead is
+        // d_max).
         let path = Path::builtin("halfcircle").unwrap();
-        let params = QcParams {
+        let params = QcParams::chapter5();
+        let mut real = QuadraticCurve::new(QcParams {
             alpha: 1.0,
-            d_max: 0.3,
-            d_min: 0.1,
-            beta: 0.75,
-        };
-        let a_prev = 0.4;
-        let mut real = QuadraticCurve::with_last_a(params, a_prev);
+            ..params
+        });
         let out = real.compute(Pose::new(0.01, 0.0, FRAC_PI_2), &path);
-        // The map's decision for the same state relative to its circle, with the law
-        // whose look-ahead at A = 1/(2 R) is d0.
-        let shape = QcShape {
-            beta: 0.75,
-            d_min: 0.1,
-        };
-        let d0 = 0.3 / (1.0 + 0.75 / 2.0);
-        assert!((shape.params(d0, 1.0).d_max - 0.3).abs() < 1e-12);
-        let mut a = a_prev;
+        // The map's decision for the same state relative to its circle, at that look-ahead.
+        let d0 = params.d_max;
         let local = Pose::new(1.01, 0.0, FRAC_PI_2);
-        let (kappa, frac) = decide(
-            Algorithm::Qc(shape),
-            d0,
-            1.0,
-            &mut a,
-            local,
-            &circle(1.0).unwrap(),
-        );
+        let (kappa, frac) = decide(Algorithm::Qc, d0, local, &circle(1.0).unwrap());
         assert!((kappa - out.curvature).abs() < 1e-9, "{kappa} {out:?}");
         assert!((frac - out.cmd.v).abs() < 1e-9, "{frac} {out:?}");
-        assert!((a - real.last_a()).abs() < 1e-12);
-        // And the reference it took is the map's geometric one, at the law's look-ahead.
-        let look = params.look_ahead(a_prev);
-        let p = reference(1.0, 1.01, 0.0, look).unwrap();
+        // And the reference it took is the map's geometric one, at that look-ahead.
+        let p = reference(1.0, 1.01, 0.0, d0).unwrap();
         let (dx, dy) = (out.reference[0] + 1.0, out.reference[1]);
         assert!(
             (dx - p[0]).abs() < 1e-9 && (dy - p[1]).abs() < 1e-9,
             "{out:?} {p:?}"
         );
+    }
+
+    #[test]
+    fn the_rate_is_the_contraction_the_iteration_shows() {
+        // Far from its optimum the map converges slowly and monotonically: the error's
+        // ratio over late steps is the spectral radius of the Jacobian.
+        for (alg, r, s, d0) in [
+            (Algorithm::Pp, 1.2, 0.05, 0.3),
+            (Algorithm::Qc, 1.2, 0.05, 0.3),
+        ] {
+            let t = trial(alg, r, s, d0);
+            assert!(t.rate > 0.5 && t.rate < 1.0, "{t:?}");
+            let path = circle(r).unwrap();
+            let mut xb = [START_FRACTION * s, 0.0];
+            let mut e = Vec::new();
+            for _ in 0..60 {
+                xb = ideal_step(alg, &path, r, s, d0, xb).unwrap();
+                e.push((xb[0] - t.steady).abs());
+            }
+            let ratio = (e[40] / e[20]).powf(1.0 / 20.0);
+            assert!((ratio / t.rate - 1.0).abs() < 0.02, "{ratio} {t:?}");
+        }
     }
 
     /// The ideal QC table over Chapter II's grid.
@@ -502,10 +657,10 @@ mod tests {
         for (row, s) in rows.iter().zip([0.01, 0.05, 0.10, 0.15, 0.20, 0.25, 0.30]) {
             // A value in every cell.
             let d: Vec<f64> = row.d0.iter().map(|d| d.expect("every QC cell")).collect();
-            // Growing with R_path (up to two candidate steps of 2.3 % between neighbours),
-            // two to three and a half times from 0.15 to 1.8 m.
+            // Strictly increasing with R_path, two to three and a half times from 0.15 to
+            // 1.8 m.
             for w in d.windows(2) {
-                assert!(w[1] >= w[0] / 1.05, "s {s}: {d:?}");
+                assert!(w[1] > w[0], "s {s}: {d:?}");
             }
             let growth = d[3] / d[0];
             assert!((2.0..=3.5).contains(&growth), "s {s}: {d:?}");
@@ -513,13 +668,16 @@ mod tests {
         // The grid floor is below the step: at s_UGV = 0.01 m the smallest circle's d0*.
         assert!(rows[0].d0[0].unwrap() < 0.01, "{:?}", rows[0]);
         assert!(candidates()[0] < 0.01 / 5.0);
-        // The s_UGV = 0.20 fit beside Chapter V's d_max 0.2473, beta 0.7509, d_min 0.0771:
-        // beta and d_min within 10 %; d_max (the extrapolation to a straight path) within
-        // 25 % (docs/EXPERIMENTS.md).
+        // The s_UGV = 0.20 fit within 10 % of Chapter V's d_max 0.2473, beta 0.7509,
+        // d_min 0.0771, with the law clamped at the smallest circle as in Chapter V's.
         let f = rows[4].fit.unwrap();
+        assert!((f.d_max / 0.2473 - 1.0).abs() < 0.10, "{f:?}");
         assert!((f.beta / 0.7509 - 1.0).abs() < 0.10, "{f:?}");
         assert!((f.d_min / 0.0771 - 1.0).abs() < 0.10, "{f:?}");
-        assert!((f.d_max / 0.2473 - 1.0).abs() < 0.25, "{f:?}");
+        assert!(f.clamped, "{f:?}");
+        // beta varies smoothly with the step: from 0.05 m on it falls monotonically.
+        let beta: Vec<f64> = rows[1..].iter().map(|r| r.fit.unwrap().beta).collect();
+        assert!(beta.windows(2).all(|w| w[1] < w[0]), "{beta:?}");
     }
 
     #[test]
@@ -549,7 +707,7 @@ mod tests {
         let b = best_d0(Algorithm::Pp, 0.6, 0.15, 0.05).unwrap();
         assert!(a.steady.abs() <= 0.05 && b.steady.abs() <= 0.05);
         assert!(b.d0 >= a.d0, "{a:?} {b:?}");
-        assert!(best_d0(Algorithm::Qc(QcShape::CONSTANT), 1.2, 0.05, 0.05).is_some());
+        assert!(best_d0(Algorithm::Qc, 1.2, 0.05, 0.05).is_some());
     }
 
     #[test]
@@ -558,7 +716,7 @@ mod tests {
             period: 0.1,
             tau: 1e-6,
         });
-        for alg in [Algorithm::Pp, Algorithm::Qc(QcShape::CONSTANT)] {
+        for alg in [Algorithm::Pp, Algorithm::Qc] {
             let a = trial(alg, 0.6, 0.05, 0.2);
             let b = trial_lag(alg, 0.6, 0.05, 0.2, tiny);
             assert!((a.steady - b.steady).abs() < 1e-4, "{a:?} {b:?}");
@@ -597,18 +755,26 @@ mod tests {
     }
 
     #[test]
-    fn dmax_beta_fit_recovers_the_law() {
-        let (dmax, beta) = (0.25, 0.75);
+    fn dmax_beta_fit_recovers_the_clamped_law() {
+        // Chapter V's law on the three larger circles, its d_min on the smallest, where
+        // the law (0.0706 m) is below the clamp.
+        let (dmax, beta, dmin) = (0.2473, 0.7509, 0.0771);
         let r = [0.15, 0.6, 1.2, 1.8];
-        let d: Vec<Option<f64>> = r
-            .iter()
-            .map(|r| Some(dmax / (1.0 + beta / (2.0 * r))))
-            .collect();
-        let f = fit_dmax_beta(0.05, &r, &d).unwrap();
+        let law = |r: f64| dmax / (1.0 + beta / (2.0 * r));
+        let mut d: Vec<Option<f64>> = r.iter().map(|r| Some(law(*r))).collect();
+        d[0] = Some(dmin);
+        let f = fit_dmax_beta(0.2, &r, &d).unwrap();
         assert!(
             (f.d_max - dmax).abs() < 1e-12 && (f.beta - beta).abs() < 1e-12,
             "{f:?}"
         );
-        assert!((f.d_min - d[0].unwrap()).abs() < 1e-15);
+        assert!(f.d_min == dmin && f.clamped, "{f:?}");
+        // A smallest cell below the law is reported as not clamped.
+        d[0] = Some(0.06);
+        assert!(!fit_dmax_beta(0.2, &r, &d).unwrap().clamped);
+        // The order of the circles does not matter; two circles are not enough.
+        let f2 = fit_dmax_beta(0.2, &[1.8, 0.15, 1.2, 0.6], &[d[3], d[0], d[2], d[1]]).unwrap();
+        assert!((f2.beta - beta).abs() < 1e-12 && f2.d_min == 0.06);
+        assert!(fit_dmax_beta(0.2, &r[..2], &d[..2]).is_none());
     }
 }

@@ -96,17 +96,6 @@ impl QuadraticCurve {
         }
     }
 
-    /// A tracker whose previous step's parabola was `a_prev` and whose navigation starts
-    /// at the path's beginning: one step of the Accumulated-Effect map
-    /// (`common::analysis::ae`), which re-anchors the path at the robot's projection each
-    /// period but carries `A` from period to period, as this law does.
-    pub fn with_last_a(params: QcParams, a_prev: f64) -> Self {
-        Self {
-            a_prev,
-            ..Self::new(params)
-        }
-    }
-
     /// `A` of the last step (1/m), which sets the next look-ahead.
     pub fn last_a(&self) -> f64 {
         self.a_prev

@@ -15,7 +15,7 @@
 use super::lookahead;
 use super::{parse_list, pool, write, Common};
 use crate::out::outln;
-use common::analysis::ae::{best_d0_lag, qc_row, Algorithm, DmaxBeta, QcShape};
+use common::analysis::ae::{best_d0_lag, qc_row, Algorithm, DmaxBeta};
 use common::analysis::ae_lag::Lag;
 use serde_json::json;
 use std::fmt::Write as _;
@@ -41,8 +41,7 @@ pub struct Args {
     pub eps_e: f64,
     /// Print the table as JSON (no validation runs). `d0` (and `d0_ideal`) are indexed
     /// [r_path][s_ugv]: one row per path radius, one column per step, null where no
-    /// look-ahead qualifies; for QC, `dmax_beta` has one fit per step and `qc_passes` the
-    /// table-and-fit passes per step.
+    /// look-ahead qualifies; for QC, `dmax_beta` has one fit per step.
     #[arg(long)]
     pub json: bool,
     /// Skip the simulator validation.
@@ -90,8 +89,6 @@ pub struct Table {
     pub s_ugv: Vec<f64>,
     pub d0: Vec<Vec<Option<f64>>>,
     pub fits: Vec<DmaxBeta>,
-    /// QC: per step, the passes of the table-and-fit iteration and whether it converged.
-    pub passes: Vec<(usize, bool)>,
 }
 
 pub fn table(
@@ -103,7 +100,7 @@ pub fn table(
     c: &Common,
 ) -> anyhow::Result<Table> {
     if alg.is_qc() {
-        // QC: one column per step, the map's look-ahead law iterated with its fit.
+        // QC: one column per step and its fit.
         let rows = pool::map("ae table", s_ugv, c.threads(), true, |s| {
             Ok(qc_row(r_path, *s, eps_e, lag))
         })?;
@@ -115,7 +112,6 @@ pub fn table(
             s_ugv: s_ugv.to_vec(),
             d0,
             fits: rows.iter().filter_map(|row| row.fit).collect(),
-            passes: rows.iter().map(|row| (row.passes, row.converged)).collect(),
         });
     }
     let cells: Vec<(f64, f64)> = r_path
@@ -136,13 +132,12 @@ pub fn table(
         s_ugv: s_ugv.to_vec(),
         d0,
         fits,
-        passes: Vec::new(),
     })
 }
 
 pub fn main(a: Args) -> anyhow::Result<()> {
     let alg = match a.algorithm.as_str() {
-        "qc" => Algorithm::Qc(QcShape::CONSTANT),
+        "qc" => Algorithm::Qc,
         "pp" => Algorithm::Pp,
         "vp" if a.vp_k > 1.0 => Algorithm::Vp { k: a.vp_k },
         "vp" => {
@@ -184,13 +179,11 @@ pub fn main(a: Args) -> anyhow::Result<()> {
     }
     if alg.is_qc() {
         j["dmax_beta"] = serde_json::to_value(&t.fits)?;
-        j["qc_passes"] = passes_json(&t);
     }
     if let Some(i) = &ideal {
         j["d0_ideal"] = serde_json::to_value(&i.d0)?;
         if alg.is_qc() {
             j["dmax_beta_ideal"] = serde_json::to_value(&i.fits)?;
-            j["qc_passes_ideal"] = passes_json(i);
         }
     }
     if a.json {
@@ -241,15 +234,6 @@ pub fn main(a: Args) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// QC's passes per step as JSON: `[{"s_ugv", "passes", "converged"}, ..]`.
-fn passes_json(t: &Table) -> serde_json::Value {
-    t.s_ugv
-        .iter()
-        .zip(&t.passes)
-        .map(|(s, (p, c))| json!({"s_ugv": s, "passes": p, "converged": c}))
-        .collect()
-}
-
 /// One `d0*` table (and its QC fit) as markdown and CSV rows.
 fn table_md(md: &mut String, csv: &mut String, t: &Table, title: &str, lagged: bool) {
     let _ = writeln!(
@@ -273,20 +257,16 @@ fn table_md(md: &mut String, csv: &mut String, t: &Table, title: &str, lagged: b
         }
     }
     if !t.fits.is_empty() {
-        let _ = writeln!(md, "\nQC fit `d0 = d_max / (1 + beta |A|)`, `A = 1/(2 R_path)`, {title}:\n\n| s_UGV | d_max | beta | d_min | passes |\n|---|---|---|---|---|");
+        let _ = writeln!(md, "\nQC fit `d0 = max(d_min, d_max / (1 + beta |A|))`, `A = 1/(2 R_path)`, {title} (d_min: the smallest circle's d0*; d_max, beta: the other circles; clamped: the fitted law is at most d_min on the smallest circle):\n\n| s_UGV | d_max | beta | d_min | clamped |\n|---|---|---|---|---|");
         for f in &t.fits {
-            let passes = t
-                .s_ugv
-                .iter()
-                .position(|s| *s == f.s_ugv)
-                .and_then(|k| t.passes.get(k))
-                .map_or("-".into(), |(p, c)| {
-                    format!("{p}{}", if *c { "" } else { " (not converged)" })
-                });
             let _ = writeln!(
                 md,
-                "| {} | {:.4} | {:.4} | {:.4} | {passes} |",
-                f.s_ugv, f.d_max, f.beta, f.d_min
+                "| {} | {:.4} | {:.4} | {:.4} | {} |",
+                f.s_ugv,
+                f.d_max,
+                f.beta,
+                f.d_min,
+                if f.clamped { "yes" } else { "no" }
             );
         }
     }

@@ -100,6 +100,7 @@ pub fn validate(a: &Args, out: &std::path::Path, md: &mut String) -> anyhow::Res
         d_max: ch5.d_max,
         beta: ch5.beta,
         d_min: ch5.d_min,
+        clamped: true,
     });
     let d_maxes = parse_list("--d0", &a.d0)?;
     let rows = sweep(
