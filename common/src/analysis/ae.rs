@@ -17,19 +17,22 @@
 //! circle, where `A = 1/(2 R_path)`; the law's `d_max`, `beta`, `d_min` are what the table
 //! is fitted to, [`fit_dmax_beta`]).
 //!
-//! `d0*` for `(R_path, s)`: among the candidates ([`candidates`], any length, shorter than
-//! the step included), those whose steady state `x_b*` has `|x_b*| <= epsilon_e` and which
-//! never get rejected; on the ideal map the one that converges fastest, i.e. whose
-//! contraction per period near `x_b*` ([`Trial::rate`], the spectral radius of the map's
-//! Jacobian there) is smallest: that is the fewest steps to settle into any band as the
-//! band shrinks, with no band, no start state and no ties. The grid's minimum is refined
-//! between its two neighbours ([`best_d0_lag`]). With a [`Lag`] the state also holds the
-//! speeds, whose own lag bounds the rate from below whatever the look-ahead, so the lagged
-//! map ranks by the steps to settle (to within [`SETTLE_FRACTION`] of the start offset
-//! from `x_b*`, for good, counted fractionally) from the start state ([`START_FRACTION`]
-//! of `s` outside the circle, tangent heading); see [`trial_lag`].
+//! `d0*` for `(R_path, s)`, among the candidates ([`candidates`], any length, shorter than
+//! the step included). On the ideal map: those whose fixed point `x_b* = f_b(x_b*)`
+//! (Newton's method from the tangent state on the circle) has `|x_b*| <= epsilon_e`, where
+//! `d0` is admissible at and around `x_b*`, and which attracts; the one that converges
+//! fastest, i.e. whose contraction per period near `x_b*` ([`Trial::rate`], the spectral
+//! radius of the map's Jacobian there) is smallest: the fewest steps to settle into a band
+//! as the band shrinks, with no band, no start state and no ties. The grid's minimum is
+//! refined between its two neighbours ([`best_d0_lag`]). With a [`Lag`] the state also
+//! holds the speeds, whose own lag bounds the rate from below whatever the look-ahead, so
+//! the lagged map ranks by the steps to settle (to within [`SETTLE_FRACTION`] of the start
+//! offset from `x_b*`, for good, counted fractionally) from the start state
+//! ([`START_FRACTION`] of `s` outside the circle, tangent heading, at rest), among the
+//! candidates never rejected on the way; see [`trial_lag`].
 //! VP's `d0*` is for a fixed gain `k` (the caller's).
 
+pub use crate::analysis::ae_fit::{fit_dmax_beta, DmaxBeta};
 use crate::analysis::ae_lag::{advance, Lag, Speeds};
 use crate::geom::Pose;
 use crate::path::{Path, Segment};
@@ -52,6 +55,8 @@ const STILL_STEPS: usize = 20;
 const STILL: f64 = 1e-4;
 /// Central-difference step of the map's Jacobian (m for the distance, rad for the heading).
 const JACOBIAN_STEP: f64 = 1e-7;
+/// Newton iterations of [`Map::fixed_point`] at most.
+const NEWTON_STEPS: usize = 50;
 /// Golden-section iterations refining the ideal map's `d0*` between its grid neighbours.
 const REFINE_STEPS: usize = 40;
 
@@ -77,7 +82,8 @@ impl Algorithm {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Trial {
     pub d0: f64,
-    /// Steady-state signed distance (m), NaN if rejected or not settled.
+    /// Steady-state signed distance (m): the ideal map's fixed point where it has one,
+    /// else where the run settled; NaN if neither.
     pub steady: f64,
     /// Steps to settle, `None` if it never did.
     pub steps: Option<usize>,
@@ -88,6 +94,7 @@ pub struct Trial {
     /// contraction of the error per period near it (the ranking); infinite when there is
     /// no fixed point (a limit cycle) and on the lagged map.
     pub rate: f64,
+    /// The run from the start state met a state where `d0` is not admissible.
     pub rejected: bool,
 }
 
@@ -153,23 +160,87 @@ fn decide(alg: Algorithm, d0: f64, pose: Pose, path: &Path) -> (f64, f64) {
 /// The robot's world pose `(x, y, phi)`.
 type World = (f64, f64, f64);
 
-/// The period's curvature and distance for the robot at `w`, `None` when `d0` is
-/// rejected there: no reference point, or a step that reaches it within one period.
-fn command(
+/// One map `f_b(., d0, R_path, s_UGV)`: the tracker, its look-ahead, the circle and the
+/// step.
+struct Map {
     alg: Algorithm,
-    path: &Path,
+    path: Path,
     r_path: f64,
     s: f64,
     d0: f64,
-    w: World,
-) -> Option<(f64, f64)> {
-    let (x, y, phi) = w;
-    reference(r_path, x, y, d0)?;
-    // The robot in the frame where its projection on the circle is the path's start.
-    let pose = Pose::new(x.hypot(y), 0.0, phi - y.atan2(x));
-    let (kappa, frac) = decide(alg, d0, pose, path);
-    let step = s * frac;
-    (step < d0).then_some((kappa, step))
+}
+
+impl Map {
+    fn new(alg: Algorithm, r_path: f64, s: f64, d0: f64) -> Option<Self> {
+        Some(Map {
+            alg,
+            path: circle(r_path)?,
+            r_path,
+            s,
+            d0,
+        })
+    }
+
+    /// The period's curvature and distance for the robot at `w`, `None` when `d0` is
+    /// rejected there: no reference point, or a step that reaches it within one period.
+    fn command(&self, w: World) -> Option<(f64, f64)> {
+        let (x, y, phi) = w;
+        reference(self.r_path, x, y, self.d0)?;
+        // The robot in the frame where its projection on the circle is the path's start.
+        let pose = Pose::new(x.hypot(y), 0.0, phi - y.atan2(x));
+        let (kappa, frac) = decide(self.alg, self.d0, pose, &self.path);
+        let step = self.s * frac;
+        (step < self.d0).then_some((kappa, step))
+    }
+
+    /// One step of the ideal map from the state `xb` (by symmetry, at the circle's
+    /// start); `None` when `d0` is rejected there.
+    fn step(&self, xb: [f64; 2]) -> Option<[f64; 2]> {
+        let w = (self.r_path + xb[0], 0.0, FRAC_PI_2 + xb[1]);
+        let (kappa, step) = self.command(w)?;
+        Some(state(arc(w, kappa, step), self.r_path))
+    }
+
+    /// The ideal map's Jacobian at `xb` (central differences); `None` if a neighbouring
+    /// state is rejected.
+    fn jacobian(&self, xb: [f64; 2]) -> Option<[[f64; 2]; 2]> {
+        let mut j = [[0.0; 2]; 2];
+        for col in 0..2 {
+            let (mut up, mut down) = (xb, xb);
+            up[col] += JACOBIAN_STEP;
+            down[col] -= JACOBIAN_STEP;
+            let (fu, fd) = (self.step(up)?, self.step(down)?);
+            for row in 0..2 {
+                j[row][col] = (fu[row] - fd[row]) / (2.0 * JACOBIAN_STEP);
+            }
+        }
+        Some(j)
+    }
+
+    /// The ideal map's fixed point `x_b* = f_b(x_b*)` by Newton's method from `start`,
+    /// and the spectral radius of the Jacobian there; `None` when Newton leaves the states
+    /// where `d0` is admissible (a reference point the robot does not reach within the
+    /// period) or does not converge.
+    fn fixed_point(&self, start: [f64; 2]) -> Option<([f64; 2], f64)> {
+        let mut x = start;
+        for _ in 0..NEWTON_STEPS {
+            let f = self.step(x)?;
+            let g = [f[0] - x[0], f[1] - x[1]];
+            let j = self.jacobian(x)?;
+            if g[0].abs() < 1e-13 && g[1].abs() < 1e-12 {
+                return Some((x, spectral_radius(j)));
+            }
+            // (J - I) dx = g.
+            let m = [[j[0][0] - 1.0, j[0][1]], [j[1][0], j[1][1] - 1.0]];
+            let det = m[0][0] * m[1][1] - m[0][1] * m[1][0];
+            if det.abs() < 1e-300 || !det.is_finite() {
+                return None;
+            }
+            x[0] -= (m[1][1] * g[0] - m[0][1] * g[1]) / det;
+            x[1] -= (-m[1][0] * g[0] + m[0][0] * g[1]) / det;
+        }
+        None
+    }
 }
 
 /// Along the arc of curvature `kappa` by `step` from `w`.
@@ -196,80 +267,6 @@ fn state(w: World, r_path: f64) -> [f64; 2] {
         x.hypot(y) - r_path,
         crate::geom::wrap_angle(phi - y.atan2(x) - FRAC_PI_2),
     ]
-}
-
-/// One step of the ideal map `f_b` from the state `xb` (by symmetry, at the circle's
-/// start); `None` when `d0` is rejected there.
-fn ideal_step(
-    alg: Algorithm,
-    path: &Path,
-    r_path: f64,
-    s: f64,
-    d0: f64,
-    xb: [f64; 2],
-) -> Option<[f64; 2]> {
-    let w = (r_path + xb[0], 0.0, FRAC_PI_2 + xb[1]);
-    let (kappa, step) = command(alg, path, r_path, s, d0, w)?;
-    Some(state(arc(w, kappa, step), r_path))
-}
-
-/// The ideal map's Jacobian at `xb` (central differences); `None` if a neighbouring
-/// state is rejected.
-fn jacobian(
-    alg: Algorithm,
-    path: &Path,
-    r_path: f64,
-    s: f64,
-    d0: f64,
-    xb: [f64; 2],
-) -> Option<[[f64; 2]; 2]> {
-    let mut j = [[0.0; 2]; 2];
-    for col in 0..2 {
-        let (mut up, mut down) = (xb, xb);
-        up[col] += JACOBIAN_STEP;
-        down[col] -= JACOBIAN_STEP;
-        let fu = ideal_step(alg, path, r_path, s, d0, up)?;
-        let fd = ideal_step(alg, path, r_path, s, d0, down)?;
-        for row in 0..2 {
-            j[row][col] = (fu[row] - fd[row]) / (2.0 * JACOBIAN_STEP);
-        }
-    }
-    Some(j)
-}
-
-/// Newton iterations of [`fixed_point`] at most.
-const NEWTON_STEPS: usize = 50;
-
-/// The ideal map's fixed point `x_b* = f_b(x_b*)` by Newton's method from `start`, and
-/// the spectral radius of the Jacobian there; `None` when Newton leaves the states where
-/// `d0` is admissible (a reference point the robot does not reach within the period) or
-/// does not converge.
-fn fixed_point(
-    alg: Algorithm,
-    path: &Path,
-    r_path: f64,
-    s: f64,
-    d0: f64,
-    start: [f64; 2],
-) -> Option<([f64; 2], f64)> {
-    let mut x = start;
-    for _ in 0..NEWTON_STEPS {
-        let f = ideal_step(alg, path, r_path, s, d0, x)?;
-        let g = [f[0] - x[0], f[1] - x[1]];
-        let j = jacobian(alg, path, r_path, s, d0, x)?;
-        if g[0].abs() < 1e-13 && g[1].abs() < 1e-12 {
-            return Some((x, spectral_radius(j)));
-        }
-        // (J - I) dx = g.
-        let m = [[j[0][0] - 1.0, j[0][1]], [j[1][0], j[1][1] - 1.0]];
-        let det = m[0][0] * m[1][1] - m[0][1] * m[1][0];
-        if det.abs() < 1e-300 || !det.is_finite() {
-            return None;
-        }
-        x[0] -= (m[1][1] * g[0] - m[0][1] * g[1]) / det;
-        x[1] -= (-m[1][0] * g[0] + m[0][0] * g[1]) / det;
-    }
-    None
 }
 
 /// The largest eigenvalue modulus of a 2 x 2 matrix.
@@ -303,22 +300,24 @@ pub fn trial(alg: Algorithm, r_path: f64, s: f64, d0: f64) -> Trial {
     trial_lag(alg, r_path, s, d0, None)
 }
 
-/// Iterate the AE map for one `d0`; with `lag`, the robot starts at rest and its speeds
-/// follow the references `(s/T, s kappa/T)` (QC: times `1/(1+|A|)`) with the first-order
-/// lag of [`crate::analysis::ae_lag`], so the distance per period includes the spin-up and
-/// coast-down areas.
+/// Iterate the AE map for one `d0` from the start state; without `lag`, also find the
+/// map's fixed point and its [`Trial::rate`]. With `lag`, the robot starts at rest and its
+/// speeds follow the references `(s/T, s kappa/T)` (QC: times `1/(1+|A|)`) with the
+/// first-order lag of [`crate::analysis::ae_lag`], so the distance per period includes the
+/// spin-up and coast-down areas.
 pub fn trial_lag(alg: Algorithm, r_path: f64, s: f64, d0: f64, lag: Option<Lag>) -> Trial {
-    let Some(path) = circle(r_path) else {
+    let Some(map) = Map::new(alg, r_path, s, d0) else {
         return Trial::failed(d0, true);
     };
-    let (run, settled) = transient(alg, &path, r_path, s, d0, lag);
+    let (run, settled) = transient(&map, lag);
     if lag.is_some() {
         return run;
     }
     // The ideal map's fixed point, from the tangent state on the circle (or where the
     // run settled), and its rate; admissible there whatever the run from the start did.
-    let local = fixed_point(alg, &path, r_path, s, d0, [0.0, 0.0])
-        .or_else(|| settled.and_then(|x| fixed_point(alg, &path, r_path, s, d0, x)));
+    let local = map
+        .fixed_point([0.0, 0.0])
+        .or_else(|| settled.and_then(|x| map.fixed_point(x)));
     match local {
         Some((x, rate)) if rate < 1.0 => Trial {
             steady: x[0],
@@ -334,14 +333,8 @@ pub fn trial_lag(alg: Algorithm, r_path: f64, s: f64, d0: f64, lag: Option<Lag>)
 
 /// The run of the map from the start state: the trial by the steps to settle (its `rate`
 /// infinite) and the state it settled in.
-fn transient(
-    alg: Algorithm,
-    path: &Path,
-    r_path: f64,
-    s: f64,
-    d0: f64,
-    lag: Option<Lag>,
-) -> (Trial, Option<[f64; 2]>) {
+fn transient(map: &Map, lag: Option<Lag>) -> (Trial, Option<[f64; 2]>) {
+    let (r_path, s, d0) = (map.r_path, map.s, map.d0);
     let offset = START_FRACTION * s;
     let tol = SETTLE_FRACTION * offset;
     let mut w: World = (r_path + offset, 0.0, FRAC_PI_2);
@@ -349,7 +342,7 @@ fn transient(
     let mut hist = Vec::with_capacity(MAX_STEPS);
     let (mut still, mut prev) = (0, [f64::NAN, f64::NAN]);
     for _ in 0..MAX_STEPS {
-        let Some((kappa, step)) = command(alg, path, r_path, s, d0, w) else {
+        let Some((kappa, step)) = map.command(w) else {
             return (Trial::failed(d0, true), None);
         };
         w = match lag {
@@ -495,61 +488,6 @@ fn golden_min(mut lo: f64, mut hi: f64, n: usize, f: impl Fn(f64) -> f64) -> f64
     (lo + hi) / 2.0
 }
 
-/// QC's law `d0 = max(d_min, d_max / (1 + beta |A|))` (dissertation Eqn. 1, with its
-/// clamp) fitted, per step `s`, to the `d0*` of the circles, with `A = 1 / (2 R_path)`.
-/// `d_min` is the smallest circle's `d0*`, the clamp: the law holds its look-ahead there;
-/// `d_max` and `beta` are the least squares of `1/d0 = 1/d_max + (beta/d_max) A` over the
-/// other circles, where the look-ahead is the unclamped law.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct DmaxBeta {
-    pub s_ugv: f64,
-    pub d_max: f64,
-    pub beta: f64,
-    /// `d0*` of the smallest circle.
-    pub d_min: f64,
-    /// The fitted law at the smallest circle is at most `d_min` (the clamp is what holds
-    /// there, as the reading assumes); false when the unclamped law would be longer.
-    pub clamped: bool,
-}
-
-/// [`DmaxBeta`] from one step's column; `None` with fewer than two circles beyond the
-/// smallest that have a value.
-pub fn fit_dmax_beta(s_ugv: f64, r_path: &[f64], d0: &[Option<f64>]) -> Option<DmaxBeta> {
-    let mut pts: Vec<(f64, f64)> = r_path
-        .iter()
-        .zip(d0)
-        .filter_map(|(r, d)| d.map(|d| (*r, d)))
-        .collect();
-    pts.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let (&(r_min, d_min), rest) = pts.split_first()?;
-    let xy: Vec<(f64, f64)> = rest
-        .iter()
-        .map(|(r, d)| (1.0 / (2.0 * r), 1.0 / d))
-        .collect();
-    if xy.len() < 2 {
-        return None;
-    }
-    let n = xy.len() as f64;
-    let (sx, sy) = xy.iter().fold((0.0, 0.0), |a, p| (a.0 + p.0, a.1 + p.1));
-    let (mx, my) = (sx / n, sy / n);
-    let sxx: f64 = xy.iter().map(|p| (p.0 - mx).powi(2)).sum();
-    let sxy: f64 = xy.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
-    if sxx <= 0.0 {
-        return None;
-    }
-    let slope = sxy / sxx;
-    let d_max = 1.0 / (my - slope * mx);
-    let beta = slope * d_max;
-    let at_smallest = d_max / (1.0 + beta / (2.0 * r_min));
-    Some(DmaxBeta {
-        s_ugv,
-        d_max,
-        beta,
-        d_min,
-        clamped: at_smallest <= d_min * (1.0 + 1e-9),
-    })
-}
-
 /// One `s_UGV` column of QC's table and its fit.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct QcRow {
@@ -631,11 +569,11 @@ mod tests {
         ] {
             let t = trial(alg, r, s, d0);
             assert!(t.rate > 0.5 && t.rate < 1.0, "{t:?}");
-            let path = circle(r).unwrap();
+            let map = Map::new(alg, r, s, d0).unwrap();
             let mut xb = [START_FRACTION * s, 0.0];
             let mut e = Vec::new();
             for _ in 0..60 {
-                xb = ideal_step(alg, &path, r, s, d0, xb).unwrap();
+                xb = map.step(xb).unwrap();
                 e.push((xb[0] - t.steady).abs());
             }
             let ratio = (e[40] / e[20]).powf(1.0 / 20.0);
@@ -682,19 +620,23 @@ mod tests {
 
     #[test]
     fn pp_and_vp_tables_are_flat_in_the_radius() {
-        for alg in [Algorithm::Pp, Algorithm::Vp { k: 4.0 }] {
+        // PP at about 1.21 steps (the linearised map on a line contracts fastest there),
+        // VP (k 4) a little shorter.
+        for (alg, lo, hi) in [
+            (Algorithm::Pp, 1.15, 1.25),
+            (Algorithm::Vp { k: 4.0 }, 1.0, 1.15),
+        ] {
             for s in [0.01, 0.1, 0.2] {
                 let d: Vec<f64> = [0.6, 1.2, 1.8]
                     .iter()
                     .map(|r| best_d0(alg, *r, s, 0.05).unwrap().d0)
                     .collect();
-                let (lo, hi) = d
+                let (min, max) = d
                     .iter()
                     .fold((f64::MAX, 0.0f64), |a, v| (a.0.min(*v), a.1.max(*v)));
-                assert!(hi / lo < 1.15, "{alg:?} s {s}: {d:?}");
-                // PP: near 1.2-1.3 steps (the linearised map converges fastest at 1.21).
+                assert!(max / min < 1.03, "{alg:?} s {s}: {d:?}");
                 assert!(
-                    d.iter().all(|v| *v > s && *v < 1.4 * s),
+                    d.iter().all(|v| *v > lo * s && *v < hi * s),
                     "{alg:?} s {s}: {d:?}"
                 );
             }
@@ -752,29 +694,5 @@ mod tests {
         let v = trial_lag(Algorithm::Vp { k: 4.0 }, 0.6, 0.01, 0.12, lag);
         assert!(v.steps.is_some() && v.steady.abs() < 1e-6, "{v:?}");
         assert!(best_d0_lag(Algorithm::Vp { k: 4.0 }, 1.2, 0.01, 0.05, lag).is_some());
-    }
-
-    #[test]
-    fn dmax_beta_fit_recovers_the_clamped_law() {
-        // Chapter V's law on the three larger circles, its d_min on the smallest, where
-        // the law (0.0706 m) is below the clamp.
-        let (dmax, beta, dmin) = (0.2473, 0.7509, 0.0771);
-        let r = [0.15, 0.6, 1.2, 1.8];
-        let law = |r: f64| dmax / (1.0 + beta / (2.0 * r));
-        let mut d: Vec<Option<f64>> = r.iter().map(|r| Some(law(*r))).collect();
-        d[0] = Some(dmin);
-        let f = fit_dmax_beta(0.2, &r, &d).unwrap();
-        assert!(
-            (f.d_max - dmax).abs() < 1e-12 && (f.beta - beta).abs() < 1e-12,
-            "{f:?}"
-        );
-        assert!(f.d_min == dmin && f.clamped, "{f:?}");
-        // A smallest cell below the law is reported as not clamped.
-        d[0] = Some(0.06);
-        assert!(!fit_dmax_beta(0.2, &r, &d).unwrap().clamped);
-        // The order of the circles does not matter; two circles are not enough.
-        let f2 = fit_dmax_beta(0.2, &[1.8, 0.15, 1.2, 0.6], &[d[3], d[0], d[2], d[1]]).unwrap();
-        assert!((f2.beta - beta).abs() < 1e-12 && f2.d_min == 0.06);
-        assert!(fit_dmax_beta(0.2, &r[..2], &d[..2]).is_none());
     }
 }
