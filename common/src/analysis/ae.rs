@@ -25,8 +25,8 @@
 //! radius of the map's Jacobian there) is smallest: the fewest steps to settle into a band
 //! as the band shrinks, with no band, no start state and no ties. The grid's minimum is
 //! refined between its two neighbours ([`best_d0_lag`]). With a [`Lag`] the state also
-//! holds the speeds, whose own lag bounds the rate from below whatever the look-ahead, so
-//! the lagged map ranks by the steps to settle (to within [`SETTLE_FRACTION`] of the start
+//! holds the speeds, whose own lag is a mode no look-ahead changes (PP, VP), so the
+//! lagged map ranks by the steps to settle (to within [`SETTLE_FRACTION`] of the start
 //! offset from `x_b*`, for good, counted fractionally) from the start state
 //! ([`START_FRACTION`] of `s` outside the circle, tangent heading, at rest), among the
 //! candidates never rejected on the way; see [`trial_lag`].
