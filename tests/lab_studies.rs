@@ -340,7 +340,7 @@ fn tune_qc_validation_sweeps_d_max_and_marks_the_tuned_value() {
             "--algorithm",
             "qc",
             "--r-path",
-            "0.6,1.2",
+            "0.15,0.6,1.2",
             "--s-ugv",
             "0.01",
             "--d0",

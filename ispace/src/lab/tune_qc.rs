@@ -93,7 +93,8 @@ pub fn sweep(
 pub fn validate(a: &Args, out: &std::path::Path, md: &mut String) -> anyhow::Result<()> {
     let r_path = parse_list("--r-path", &a.r_path)?;
     let fit = tuned(&r_path, a.eps_e, a.lag()?);
-    // Without a fit (fewer than two circles qualify) sweep around Chapter V's law.
+    // Without a fit (fewer than three circles qualify: the smallest sets d_min, two more
+    // d_max and beta) sweep around Chapter V's law.
     let ch5 = QcParams::chapter5();
     let law = fit.unwrap_or(DmaxBeta {
         s_ugv: ALPHA * PERIOD,
@@ -158,7 +159,7 @@ pub fn validate(a: &Args, out: &std::path::Path, md: &mut String) -> anyhow::Res
          camera noise.",
         ALPHA * PERIOD,
         fit.map_or(
-            "none (fewer than two circles qualify; swept with Chapter V's beta, d_min)".into(),
+            "none (fewer than three circles qualify; swept with Chapter V's beta, d_min)".into(),
             |f| format!(
                 "d_max {:.3} m, beta {:.3}, d_min {:.3} m",
                 f.d_max, f.beta, f.d_min
