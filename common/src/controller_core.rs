@@ -27,7 +27,9 @@ use crate::reservoir::Reservoir;
 use crate::tracker::{
     PpParams, PurePursuit, QcParams, QuadraticCurve, Tracker, VectorPursuit, VpParams,
 };
-use crate::wire::{self, ControlPacket, Header, Packet, SensorPacket, FLAG_DONE};
+use crate::wire::{
+    self, ControlPacket, Header, Packet, Plan, ReferencePacket, SensorPacket, FLAG_DONE,
+};
 use std::collections::{HashMap, VecDeque};
 use std::hash::Hash;
 use std::sync::Arc;
@@ -44,7 +46,8 @@ pub enum TrackerKind {
 }
 
 impl TrackerKind {
-    fn build(&self) -> Box<dyn Tracker> {
+    /// A fresh tracker of this kind.
+    pub fn build(&self) -> Box<dyn Tracker> {
         match *self {
             TrackerKind::Qc(p) => Box::new(QuadraticCurve::new(p)),
             TrackerKind::Pp(p) => Box::new(PurePursuit::new(p)),
@@ -79,6 +82,9 @@ pub struct ControllerConfig {
 pub struct ControllerCounters {
     pub received: u64,
     pub replies: u64,
+    /// Replies that carried a plan (reference packets, `stream`), and their points.
+    pub plans: u64,
+    pub plan_points: u64,
     pub sessions_opened: u64,
     pub epoch_resets: u64,
     pub sessions_evicted: u64,
@@ -121,6 +127,10 @@ pub struct Decision {
     /// the few ms between landing and sample with the measured velocity). `None` when the
     /// middleware does not predict or this sample does not close a prediction.
     pub prediction_error: Option<f64>,
+    /// The plan the reply carried (`stream`): its points and its last point's time after
+    /// the sample (s); `(0, 0.0)` for a plain command.
+    pub plan_points: usize,
+    pub plan_span: f64,
 }
 
 /// The controller state machine, generic over the peer address type.
@@ -211,7 +221,9 @@ impl<A: Clone + Eq + Hash> ControllerCore<A> {
         self.counters.received += 1;
         let sensor = match crate::auth::decode(self.key.as_deref(), bytes) {
             Ok(Packet::Sensor(s)) => s,
-            Ok(Packet::Control(_)) => return self.counters.drops.count("wrong_kind"),
+            Ok(Packet::Control(_) | Packet::Reference(_)) => {
+                return self.counters.drops.count("wrong_kind")
+            }
             Err(e) => return self.counters.drops.count(e.reason()),
         };
         let key = (from.clone(), sensor.header.plant_id);
@@ -247,13 +259,13 @@ impl<A: Clone + Eq + Hash> ControllerCore<A> {
             return self.counters.drops.count("seq_jump");
         }
         session.last_sample_seq = sensor.sample_seq;
-        let decision = decide(&self.cfg, session, &sensor, now);
+        let (decision, plan) = decide(&self.cfg, session, &sensor, now);
         if let Some(e) = decision.prediction_error {
             self.prediction_errors.push(e);
         }
         let now_ns = secs_to_ns(now);
         session.tx_seq += 1;
-        let reply = Packet::Control(ControlPacket {
+        let answer = ControlPacket {
             header: Header {
                 plant_id: sensor.header.plant_id,
                 epoch: sensor.header.epoch,
@@ -266,7 +278,15 @@ impl<A: Clone + Eq + Hash> ControllerCore<A> {
             ctrl_recv_ns: now_ns,
             ctrl_send_ns: now_ns,
             flags: if decision.done { FLAG_DONE } else { 0 },
-        });
+        };
+        let reply = match plan {
+            Some(plan) => {
+                self.counters.plans += 1;
+                self.counters.plan_points += plan.len() as u64;
+                Packet::Reference(ReferencePacket { answer, plan })
+            }
+            None => Packet::Control(answer),
+        };
         let mut buf = Vec::with_capacity(wire::MAX_DATAGRAM);
         wire::encode(&reply, &mut buf);
         if let Some(k) = &self.key {
@@ -301,8 +321,14 @@ fn new_session(epoch: u64, cfg: &ControllerConfig, seq_base: u64) -> Session {
     }
 }
 
-/// The control law of one sample: the middleware around the tracker.
-fn decide(cfg: &ControllerConfig, s: &mut Session, sensor: &SensorPacket, now: f64) -> Decision {
+/// The control law of one sample: the middleware around the tracker, and the plan the
+/// middleware gives, if any.
+fn decide(
+    cfg: &ControllerConfig,
+    s: &mut Session,
+    sensor: &SensorPacket,
+    now: f64,
+) -> (Decision, Option<Plan>) {
     let mw = &mut s.middleware;
     if sensor.rtt_sample_seq > s.last_rtt_seq {
         s.last_rtt_seq = sensor.rtt_sample_seq;
@@ -330,6 +356,9 @@ fn decide(cfg: &ControllerConfig, s: &mut Session, sensor: &SensorPacket, now: f
     mw.handle_sample(
         now,
         &Sample {
+            seq: sensor.sample_seq,
+            t: sample_t,
+            applied_seq: sensor.applied_sample_seq,
             pose,
             applied: sensor.applied,
             measured: measured_vel,
@@ -341,14 +370,15 @@ fn decide(cfg: &ControllerConfig, s: &mut Session, sensor: &SensorPacket, now: f
     }
     let out = s.tracker.compute(predicted, &cfg.path);
     let done = cfg.path.at_goal(pose.x, pose.y, cfg.goal_radius);
-    let cmd = if done {
-        Command::STOP
+    let (cmd, plan) = if done {
+        (Command::STOP, None)
     } else {
         mw.handle_tracker(&out);
-        mw.poll_command()
+        let cmd = mw.poll_command();
+        (cmd, mw.poll_reference(&*s.tracker, &cfg.path))
     };
     let cmd = if cmd.is_finite() { cmd } else { Command::STOP };
-    Decision {
+    let decision = Decision {
         plant_id: sensor.header.plant_id,
         sample_seq: sensor.sample_seq,
         measured: pose,
@@ -360,7 +390,10 @@ fn decide(cfg: &ControllerConfig, s: &mut Session, sensor: &SensorPacket, now: f
         cmd,
         done,
         prediction_error,
-    }
+        plan_points: plan.map_or(0, |p| p.len()),
+        plan_span: plan.map_or(0.0, |p| p.end_s()),
+    };
+    (decision, plan)
 }
 
 /// Longest gap (s) from a command's landing to the next sample that is carried back.

@@ -12,7 +12,7 @@ use common::controller_core::Decision;
 use common::plant_core::TrajectoryRow;
 use common::proxy_core::DelayRecord;
 use common::rtt::Dir;
-use common::wire::Packet;
+use common::wire::{Packet, ReferencePacket};
 use std::collections::{BTreeMap, HashMap};
 use std::path::Path as FsPath;
 use std::sync::Arc;
@@ -99,7 +99,7 @@ fn dir_code(d: Dir) -> u8 {
 fn direction(p: &Packet) -> u8 {
     match p {
         Packet::Sensor(_) => 0,
-        Packet::Control(_) => 1,
+        Packet::Control(_) | Packet::Reference(_) => 1,
     }
 }
 
@@ -127,7 +127,7 @@ fn ids(p: &Packet) -> (u32, u64, u64, u64) {
             s.sample_seq,
             s.header.send_time_ns,
         ),
-        Packet::Control(c) => (
+        Packet::Control(c) | Packet::Reference(ReferencePacket { answer: c, .. }) => (
             c.header.plant_id,
             c.header.seq,
             c.echo_sample_seq,
@@ -432,7 +432,10 @@ impl Recorder {
     /// A command the plant applied at clock time `t` (the datagram it came in), which
     /// closed an RTT of `rtt` s.
     pub fn applied(&mut self, t: f64, bytes: &[u8], rtt: f64) -> Result<(), RecordError> {
-        let Some(Packet::Control(c)) = self.decode(bytes) else {
+        let Some(p) = self.decode(bytes) else {
+            return Ok(());
+        };
+        let Some(c) = p.answer() else {
             return Ok(());
         };
         let ns = self.base.ns(t);

@@ -184,7 +184,7 @@ fn middleware(s: &str) -> Result<MiddlewareKind, String> {
 #[derive(Args, Debug, Clone, Default)]
 #[command(next_help_heading = "Scenario: controller")]
 pub struct ControllerFlags {
-    #[arg(long, value_parser = middleware, help = h("Middleware: gsm (FP + GS), gsm+ (model-based FP: the full robot model run forward over the delay, and the look-ahead GS), gs, fp, none, speed (speed scaling only), replay (command-history replay), playout (playout buffer + predictor) or hold (reference: one command per --playout-delay); docs/ARENA.md", d().controller.middleware))]
+    #[arg(long, value_parser = middleware, help = h("Middleware: gsm (FP + GS), gsm+ (model-based FP: the full robot model run forward over the delay, and the look-ahead GS), gs, fp, none, speed (speed scaling only), replay (command-history replay), playout (playout buffer + predictor), hold (reference: one command per --playout-delay) or stream (reference streaming: a timed plan the plant tracks locally); docs/ARENA.md", d().controller.middleware))]
     pub middleware: Option<MiddlewareKind>,
     #[arg(long, value_parser = parse_with(GainTable::parse), help = h("Gain table of the GS: 2d, bisection, kappa=K or tau=T", &d().controller.gain_table))]
     pub gain_table: Option<GainTable>,

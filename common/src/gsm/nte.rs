@@ -83,6 +83,11 @@ impl Nte {
         }
     }
 
+    /// Largest RTT in the FIFO (seconds), `None` when empty.
+    pub fn max(&self) -> Option<f64> {
+        self.sorted.last().copied()
+    }
+
     /// Arithmetic mean of the FIFO (seconds), `None` when empty. Recomputed from the
     /// values each call (no running sum, so no drift).
     pub fn mean(&self) -> Option<f64> {

@@ -8,7 +8,10 @@
 //! 2. `handle_sample(now, &sample)`;
 //! 3. `poll_pose()`: the pose the tracker runs on (a prediction, or the measured pose);
 //! 4. the tracker computes its output on that pose; unless the run is done,
-//!    `handle_tracker(&out)` then `poll_command()`: the command to send.
+//!    `handle_tracker(&out)` then `poll_command()`: the command to send;
+//! 5. unless the run is done, `poll_reference(&tracker, &path)`: a plan for the plant to
+//!    track locally (`stream` only); with one the reply is a reference packet carrying the
+//!    command of step 4 and the plan, else a control packet.
 //!
 //! | name | file | what it does |
 //! |---|---|---|
@@ -18,6 +21,7 @@
 //! | `replay` | [`replay`] | command-history replay: the robot model run over the delay |
 //! | `playout` | [`playout`] | playout buffer (constant delay) and a predictor over it |
 //! | `hold` | [`hold`] | reference: no delay compensation, one command per interval |
+//! | `stream` | [`stream`] | reference streaming: a timed plan the plant tracks locally |
 //!
 //! docs/ARENA.md compares them and shows how to add one.
 
@@ -27,6 +31,7 @@ pub mod none;
 pub mod playout;
 pub mod replay;
 pub mod speed;
+pub mod stream;
 
 #[cfg(test)]
 mod tests;
@@ -35,13 +40,19 @@ use crate::geom::{Command, Pose};
 use crate::gsm::GsmConfig;
 use crate::path::Path;
 use crate::scenario::MiddlewareKind;
-use crate::tracker::TrackerOutput;
+use crate::tracker::{Tracker, TrackerOutput};
 use crate::ugv::UgvParams;
+use crate::wire::Plan;
 use std::sync::Arc;
 
 /// What a middleware sees of one sensor sample.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Sample {
+    /// The sample's number and its instant (plant clock, s).
+    pub seq: u64,
+    pub t: f64,
+    /// The sample the command the robot applies answered (0 = none yet).
+    pub applied_seq: u64,
     /// The pose the plant measured at its sample instant.
     pub pose: Pose,
     /// The command the robot reports applying (the one it holds until the next lands).
@@ -62,6 +73,13 @@ pub trait Middleware: Send {
     fn handle_tracker(&mut self, out: &TrackerOutput);
     /// The command to send for the last tracker output (never non-finite).
     fn poll_command(&mut self) -> Command;
+    /// A plan for the plant to track locally, built on a copy of the controller's
+    /// `tracker` (which has just run on [`Middleware::poll_pose`]) along `path`; `None`
+    /// (the default): the reply is a plain command.
+    fn poll_reference(&mut self, tracker: &dyn Tracker, path: &Path) -> Option<Plan> {
+        let _ = (tracker, path);
+        None
+    }
     /// The delay the middleware works with (s; 0 before any RTT), for logs.
     fn tau_hat(&self) -> f64;
     /// Whether [`Middleware::poll_pose`] predicts the pose at the instant the command
@@ -87,6 +105,10 @@ pub struct MiddlewareSpec {
     pub robot: UgvParams,
     /// The playout buffer's constant delay (s), also `hold`'s command interval.
     pub playout_delay: f64,
+    /// The plant's sampling period (s) and arrival radius (m), for the model roll-outs of
+    /// `stream`.
+    pub period: f64,
+    pub goal_radius: f64,
 }
 
 impl MiddlewareSpec {
@@ -96,6 +118,8 @@ impl MiddlewareSpec {
             kind,
             robot: UgvParams::ana2(),
             playout_delay: DEFAULT_PLAYOUT_DELAY,
+            period: 0.010,
+            goal_radius: 0.05,
         }
     }
 
@@ -113,6 +137,7 @@ impl MiddlewareSpec {
                 Box::new(playout::playout(gsm, &self.robot, self.playout_delay))
             }
             MiddlewareKind::Hold => Box::new(hold::Hold::new(gsm, self.playout_delay)),
+            MiddlewareKind::Stream => Box::new(stream::Stream::new(gsm, self)),
         }
     }
 }

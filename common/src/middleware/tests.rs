@@ -20,6 +20,9 @@ fn out(v: f64, omega: f64) -> TrackerOutput {
 
 fn sample() -> Sample {
     Sample {
+        seq: 5,
+        t: 1.0,
+        applied_seq: 4,
         pose: Pose::new(0.2, 0.1, 0.3),
         applied: Command::new(0.45, 0.9),
         measured: Command::new(0.3, 0.5),

@@ -32,6 +32,10 @@ pub struct PlantConfig {
     /// long (s) after the sample it answers; a later command is applied on arrival.
     /// `None` = apply every command on arrival.
     pub hold: Option<f64>,
+    /// Reference streaming (`stream` middleware, docs/PROTOCOL.md §19): track each
+    /// reference packet's plan locally at every tick. Off, a reference packet is applied as
+    /// the control packet it contains. Not combined with `hold`.
+    pub track_plans: bool,
     /// Shared key: authenticate every packet (see [`crate::auth`]); `None` = plain.
     pub key: Option<std::sync::Arc<crate::auth::Key>>,
 }
@@ -51,6 +55,7 @@ impl Default for PlantConfig {
             noise_seed: None,
             weights: DEFAULT_WEIGHTS,
             hold: None,
+            track_plans: false,
             key: None,
         }
     }

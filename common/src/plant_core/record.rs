@@ -72,6 +72,9 @@ pub struct PlantCounters {
     pub resends: u64,
     pub commands_applied: u64,
     pub watchdog_stops: u64,
+    /// Plans ([`PlantConfig::track_plans`](super::PlantConfig)) run past their last point
+    /// (the robot then stops).
+    pub plan_ends: u64,
     pub drops: DropCounters,
     /// Stops the robot asked for ([`super::Robot::fault`]), by reason.
     pub robot_stops: DropCounters,
@@ -109,6 +112,8 @@ pub struct PlantSummary {
     pub commands_applied: u64,
     pub resends: u64,
     pub watchdog_stops: u64,
+    /// Plans run past their last point (the robot then stopped).
+    pub plan_ends: u64,
     /// Stops for a fault of the robot (`stale_odometry`, ...), by reason.
     pub robot_stops: DropCounters,
     /// Where the pose of the rows, the costs and `final_pose` comes from:

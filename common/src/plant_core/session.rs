@@ -12,7 +12,8 @@ use crate::cost::CostAccumulator;
 use crate::geom::Command;
 use crate::path::Path;
 use crate::reservoir::Reservoir;
-use crate::wire::{self, Header, Packet, SensorPacket, FLAG_DONE};
+use crate::tracker::kanayama::PlanTracker;
+use crate::wire::{self, Header, Packet, Plan, SensorPacket, FLAG_DONE};
 use std::collections::VecDeque;
 use std::sync::Arc;
 
@@ -62,6 +63,8 @@ pub struct PlantSession<R> {
     faulted: bool,
     /// A command held by the playout buffer ([`PlantConfig::hold`]) until its instant.
     held: Option<(f64, wire::ControlPacket, Sent)>,
+    /// The plan being tracked ([`PlantConfig::track_plans`]), anchored on its sample.
+    plan: Option<PlanTracker>,
 }
 
 /// Convert seconds on a local clock to the wire's nanoseconds (saturating at 0).
@@ -108,6 +111,7 @@ impl<R: Robot> PlantSession<R> {
             progress_hint: 0.0,
             faulted: false,
             held: None,
+            plan: None,
         }
     }
 
@@ -255,11 +259,18 @@ impl<R: Robot> PlantSession<R> {
             self.finish(now, false, FinishReason::Timeout);
             return;
         }
-        if now - self.last_applied_at > self.cfg.watchdog && self.robot.command() != Command::STOP {
+        if now - self.last_applied_at > self.cfg.watchdog
+            && (self.robot.command() != Command::STOP || self.plan.is_some())
+        {
+            self.plan = None;
             self.robot.set_command(self.t, Command::STOP);
             self.counters.watchdog_stops += 1;
         }
         self.check_fault();
+        if self.plan.is_some() && !self.faulted {
+            let cmd = self.plan_command(now);
+            self.robot.set_command(self.t, cmd);
+        }
         if self.samples_at(now) {
             if self.outstanding.is_some() {
                 self.counters.resends += 1;
@@ -336,8 +347,9 @@ impl<R: Robot> PlantSession<R> {
     pub fn handle_datagram(&mut self, now: f64, bytes: &[u8]) -> bool {
         self.advance_to(now);
         let key = self.auth.as_ref().map(|(k, _)| &**k);
-        let ctrl = match crate::auth::decode(key, bytes) {
-            Ok(Packet::Control(c)) => c,
+        let (ctrl, plan) = match crate::auth::decode(key, bytes) {
+            Ok(Packet::Control(c)) => (c, None),
+            Ok(Packet::Reference(r)) => (r.answer, self.cfg.track_plans.then_some(r.plan)),
             Ok(Packet::Sensor(_)) => return self.drop("wrong_kind"),
             Err(e) => return self.drop(e.reason()),
         };
@@ -388,15 +400,43 @@ impl<R: Robot> PlantSession<R> {
             }
             self.held = None;
         }
+        self.plan = plan.map(|plan| PlanTracker {
+            anchor: sent.t,
+            plan,
+        });
         self.apply(now, landed, &ctrl, sent);
         true
     }
 
-    /// Apply `ctrl`, the answer to `sent`, at `landed` (handed in at `now`).
+    /// The command of the plan at `t` from the robot's pose; past its end STOP, the plan
+    /// dropped and counted.
+    fn plan_command(&mut self, t: f64) -> Command {
+        let Some(p) = &self.plan else {
+            return Command::STOP;
+        };
+        match p.command(t, self.robot.pose()) {
+            Some(cmd) => cmd,
+            None => {
+                self.plan = None;
+                self.counters.plan_ends += 1;
+                Command::STOP
+            }
+        }
+    }
+
+    /// The plan [`PlantSession`] tracks, if any: the sample instant it is anchored on and
+    /// the plan.
+    pub fn plan(&self) -> Option<(f64, &Plan)> {
+        self.plan.as_ref().map(|p| (p.anchor, &p.plan))
+    }
+
+    /// Apply `ctrl`, the answer to `sent`, at `landed` (handed in at `now`); with a plan
+    /// (set by the caller), the plan's command at `landed`.
     fn apply(&mut self, now: f64, landed: f64, ctrl: &wire::ControlPacket, sent: Sent) {
         // A faulted robot is held stopped; the command still answers its sample.
         let cmd = match self.robot.fault() {
             Some(_) => Command::STOP,
+            None if self.plan.is_some() => self.plan_command(landed),
             None => ctrl.cmd,
         };
         self.robot.set_command(landed, cmd);
@@ -439,6 +479,7 @@ impl<R: Robot> PlantSession<R> {
     }
 
     fn finish(&mut self, now: f64, reached_goal: bool, why: FinishReason) {
+        self.plan = None;
         self.robot.set_command(self.t, Command::STOP);
         self.finished = Some(Finish {
             reached_goal,
@@ -488,6 +529,7 @@ impl<R: Robot> PlantSession<R> {
             commands_applied: self.counters.commands_applied,
             resends: self.counters.resends,
             watchdog_stops: self.counters.watchdog_stops,
+            plan_ends: self.counters.plan_ends,
             robot_stops: self.counters.robot_stops.clone(),
             pose_source: self.robot.pose_source().to_string(),
             rtt_count: rtt.count as u64,

@@ -168,11 +168,15 @@ pub enum MiddlewareKind {
     /// A reference: no compensation, one command per `playout_delay`.
     #[serde(rename = "hold")]
     Hold,
+    /// Reference streaming: each reply carries a short timed plan (the closed loop rolled
+    /// forward on the robot's model) that the plant tracks locally at its own period.
+    #[serde(rename = "stream")]
+    Stream,
 }
 
 impl MiddlewareKind {
     /// Every middleware, in the order of the name table (`common::middleware`).
-    pub const ALL: [MiddlewareKind; 9] = [
+    pub const ALL: [MiddlewareKind; 10] = [
         MiddlewareKind::None,
         MiddlewareKind::Gsm,
         MiddlewareKind::GsmPlus,
@@ -182,6 +186,7 @@ impl MiddlewareKind {
         MiddlewareKind::Replay,
         MiddlewareKind::Playout,
         MiddlewareKind::Hold,
+        MiddlewareKind::Stream,
     ];
 
     /// The GSM preset ([`crate::gsm::GsmConfig::preset`]) whose settings the middleware
@@ -208,6 +213,7 @@ impl MiddlewareKind {
             MiddlewareKind::Replay => "replay",
             MiddlewareKind::Playout => "playout",
             MiddlewareKind::Hold => "hold",
+            MiddlewareKind::Stream => "stream",
         }
     }
 }

@@ -162,6 +162,7 @@ impl Resolved {
             weights: self.weights().0,
             hold: (s.controller.middleware == MiddlewareKind::Playout)
                 .then_some(s.controller.playout_delay),
+            track_plans: s.controller.middleware == MiddlewareKind::Stream,
             key: self.key.clone(),
             ..PlantConfig::default()
         }
@@ -188,6 +189,8 @@ impl Resolved {
                 kind: c.middleware,
                 robot: self.robot.clone(),
                 playout_delay: c.playout_delay,
+                period: s.plant.period,
+                goal_radius: s.goal_radius,
             },
             wheel_radius: self.robot.r,
             half_track: self.robot.b1,

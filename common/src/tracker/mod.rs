@@ -11,6 +11,7 @@
 //! Users: `controller_core` (through [`Tracker`]) and the GSM, which rescales a
 //! [`TrackerOutput`].
 
+pub mod kanayama;
 pub mod navigation;
 mod pp;
 mod qc;
@@ -68,6 +69,9 @@ impl TrackerOutput {
 /// A geometric path tracker. `compute` is called once per feedback sample.
 pub trait Tracker: Send {
     fn compute(&mut self, pose: Pose, path: &Path) -> TrackerOutput;
+    /// A copy with the same state, to roll the closed loop forward on a model without
+    /// disturbing this one (the `stream` middleware).
+    fn box_clone(&self) -> Box<dyn Tracker>;
     /// Forget all state (new session).
     fn reset(&mut self);
     fn name(&self) -> &'static str;

@@ -35,6 +35,9 @@ impl PurePursuit {
 }
 
 impl Tracker for PurePursuit {
+    fn box_clone(&self) -> Box<dyn Tracker> {
+        Box::new(self.clone())
+    }
     fn compute(&mut self, pose: Pose, path: &Path) -> TrackerOutput {
         let PpParams { d0, speed } = self.params;
         if !pose.is_finite() || !d0.is_finite() || d0 <= 0.0 || !speed.is_finite() {

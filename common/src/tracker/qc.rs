@@ -119,6 +119,9 @@ impl QuadraticCurve {
 }
 
 impl Tracker for QuadraticCurve {
+    fn box_clone(&self) -> Box<dyn Tracker> {
+        Box::new(self.clone())
+    }
     fn compute(&mut self, pose: Pose, path: &Path) -> TrackerOutput {
         if !pose.is_finite() {
             return TrackerOutput::stop_at(path, self.nav.reference_d());

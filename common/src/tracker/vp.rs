@@ -105,6 +105,9 @@ impl VectorPursuit {
 }
 
 impl Tracker for VectorPursuit {
+    fn box_clone(&self) -> Box<dyn Tracker> {
+        Box::new(self.clone())
+    }
     fn compute(&mut self, pose: Pose, path: &Path) -> TrackerOutput {
         let VpParams { d0, speed, k } = self.params;
         if !pose.is_finite() || !self.params.is_valid() {

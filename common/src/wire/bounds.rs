@@ -4,7 +4,7 @@
 //! beyond the UGV's capabilities): they catch garbage, not control errors. Sequence and
 //! epoch staleness are NOT checked here; the session cores handle them.
 
-use super::{ControlPacket, DecodeError, Header, SensorPacket};
+use super::{ControlPacket, DecodeError, Header, ReferencePacket, SensorPacket};
 use crate::geom::Command;
 
 /// `|x|`, `|y|` bound (m).
@@ -23,6 +23,9 @@ pub const MAX_RTT_S: f64 = 3600.0;
 /// at one packet per microsecond that is 146,000 years, so a larger value is garbage (and
 /// would otherwise lock a session out as "stale" forever).
 pub const MAX_SEQ: u64 = 1 << 62;
+/// A reference plan's point spacing must lie in `[1 ms, 1 s]` (ns).
+pub const MIN_PLAN_SPACING_NS: u32 = 1_000_000;
+pub const MAX_PLAN_SPACING_NS: u32 = 1_000_000_000;
 /// Every timestamp (`*_ns`, nanoseconds since the sender's origin) must be at most this
 /// (2^60 ns, about 36.5 years).
 pub const MAX_TIME_NS: u64 = 1 << 60;
@@ -100,4 +103,29 @@ pub fn control(p: &ControlPacket) -> Result<(), DecodeError> {
     command(&p.cmd)?;
     // Both on the controller's clock: the reply cannot leave before the sample arrived.
     ensure(p.ctrl_send_ns >= p.ctrl_recv_ns)
+}
+
+/// Check a reference packet (see `docs/PROTOCOL.md` §19): its answer as a control packet,
+/// then every point finite, then at least one point, the spacing within
+/// [`MIN_PLAN_SPACING_NS`]..=[`MAX_PLAN_SPACING_NS`], the plan within
+/// [`super::reference::MAX_PLAN_SPAN_NS`] of its sample, and every point within the pose
+/// and command bounds.
+pub fn reference(p: &ReferencePacket) -> Result<(), DecodeError> {
+    let pts = p.plan.points();
+    let values = |q: &super::ReferencePoint| [q.x, q.y, q.phi, q.v, q.omega];
+    if !pts.iter().flat_map(values).all(f32::is_finite) {
+        return Err(DecodeError::NonFinite);
+    }
+    control(&p.answer)?;
+    ensure(!pts.is_empty())?;
+    ensure((MIN_PLAN_SPACING_NS..=MAX_PLAN_SPACING_NS).contains(&p.plan.spacing_ns))?;
+    let span = p.plan.start_ns as u128 + p.plan.spacing_ns as u128 * pts.len() as u128;
+    ensure(span <= super::reference::MAX_PLAN_SPAN_NS as u128)?;
+    ensure(pts.iter().all(|q| {
+        let (pose, cmd) = (q.pose(), q.cmd());
+        pose.x.abs() <= MAX_ABS_POSITION_M
+            && pose.y.abs() <= MAX_ABS_POSITION_M
+            && pose.phi.abs() <= MAX_ABS_HEADING_RAD
+            && command(&cmd).is_ok()
+    }))
 }

@@ -2,13 +2,17 @@
 //! (serde) structs, field for field in the order of `docs/PROTOCOL.md`.
 //!
 //! bincode 1.3.3 with fixed-width little-endian integers, IEEE 754 `f64` little-endian,
-//! no length prefixes (every field is fixed-size), a size limit of [`MAX_DATAGRAM`] and
+//! no length prefixes (every field is fixed-size; a reference packet's points follow its
+//! fixed part back to back, counted by its `count` field), a size limit of [`MAX_DATAGRAM`] and
 //! trailing bytes rejected. Nothing else in the crate may serialise packets.
 
 use bincode::Options;
 use serde::{Deserialize, Deserializer, Serialize};
 
-use super::{ControlPacket, Header, SensorPacket, FLAG_DONE, MAX_DATAGRAM};
+use super::{
+    ControlPacket, DecodeError, Header, Plan, ReferencePacket, ReferencePoint, SensorPacket,
+    CONTROL_LEN, FLAG_DONE, KIND_REFERENCE, MAX_DATAGRAM, REFERENCE_HEAD_LEN, REFERENCE_POINT_LEN,
+};
 use crate::geom::{Command, Pose};
 
 /// The protocol's bincode options. Every encode and decode goes through these.
@@ -169,4 +173,84 @@ impl WireControl {
             flags: self.flags.0,
         }
     }
+}
+
+/// A reference packet's plan fields, after the control packet's layout (kind 3).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub(crate) struct WirePlanHead {
+    pub start_ns: u64,
+    pub spacing_ns: u32,
+    pub count: u16,
+}
+
+/// One plan point as sent.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub(crate) struct WirePoint {
+    pub x: f32,
+    pub y: f32,
+    pub phi: f32,
+    pub v: f32,
+    pub omega: f32,
+}
+
+/// Append the reference packet `p` to `buf`: the control layout with kind 3, the plan
+/// fields, then the points.
+pub(crate) fn encode_reference(p: &ReferencePacket, buf: &mut Vec<u8>) -> bincode::Result<()> {
+    let o = options();
+    buf.reserve(REFERENCE_HEAD_LEN + REFERENCE_POINT_LEN * p.plan.len());
+    let mut answer = WireControl::from(&p.answer);
+    answer.header.kind = KIND_REFERENCE;
+    o.serialize_into(&mut *buf, &answer)?;
+    let head = WirePlanHead {
+        start_ns: p.plan.start_ns,
+        spacing_ns: p.plan.spacing_ns,
+        count: p.plan.len() as u16,
+    };
+    o.serialize_into(&mut *buf, &head)?;
+    for q in p.plan.points() {
+        let w = WirePoint {
+            x: q.x,
+            y: q.y,
+            phi: q.phi,
+            v: q.v,
+            omega: q.omega,
+        };
+        o.serialize_into(&mut *buf, &w)?;
+    }
+    Ok(())
+}
+
+/// Decode a reference datagram whose length is its fixed part plus whole points (checked
+/// by the caller): `Malformed` if a field does not decode, `BadLength` if `count` is not
+/// the number of points the length carries. Not yet validated.
+pub(crate) fn decode_reference(bytes: &[u8]) -> Result<ReferencePacket, DecodeError> {
+    let o = options();
+    let bad = |_| DecodeError::Malformed;
+    let (fixed, points) = bytes
+        .split_at_checked(REFERENCE_HEAD_LEN)
+        .ok_or(DecodeError::BadLength)?;
+    let (answer, head) = fixed.split_at(CONTROL_LEN);
+    let answer: WireControl = o.deserialize(answer).map_err(bad)?;
+    let head: WirePlanHead = o.deserialize(head).map_err(bad)?;
+    if head.count as usize * REFERENCE_POINT_LEN != points.len() {
+        return Err(DecodeError::BadLength);
+    }
+    let mut plan = Plan::new(head.start_ns, head.spacing_ns);
+    for chunk in points.chunks_exact(REFERENCE_POINT_LEN) {
+        let w: WirePoint = o.deserialize(chunk).map_err(bad)?;
+        let fits = plan.push(ReferencePoint {
+            x: w.x,
+            y: w.y,
+            phi: w.phi,
+            v: w.v,
+            omega: w.omega,
+        });
+        if !fits {
+            return Err(DecodeError::BadLength);
+        }
+    }
+    Ok(ReferencePacket {
+        answer: answer.unchecked(),
+        plan,
+    })
 }

@@ -7,14 +7,16 @@
 //! * [`stamp_send`]: the send time written as a datagram leaves.
 //!
 //! Decoding is a fixed pipeline: length bounds (`TooShort` / `TooLong`) -> magic ->
-//! version -> kind -> exact length for the kind (`BadLength`) -> bincode (`Malformed`) ->
-//! validation (`NonFinite`, `OutOfRange`). No input panics.
+//! version -> kind -> exact length for the kind (`BadLength`; a reference packet's length
+//! must be its fixed part plus whole points, and then match its `count`) -> bincode
+//! (`Malformed`) -> validation (`NonFinite`, `OutOfRange`). No input panics.
 //!
 //! The session cores see only the checked types below; the wire-form structs live behind
 //! `encode`/`decode`.
 
 pub mod bounds;
 pub(crate) mod codec;
+pub mod reference;
 pub mod vectors;
 
 #[cfg(test)]
@@ -25,9 +27,15 @@ mod tests;
 use bincode::Options;
 
 use crate::geom::{Command, Pose};
+pub use reference::{
+    Plan, ReferencePacket, ReferencePoint, MAX_REFERENCE_POINTS, REFERENCE_HEAD_LEN,
+    REFERENCE_POINT_LEN,
+};
 
-/// Largest datagram either side ever sends or accepts.
-pub const MAX_DATAGRAM: usize = 256;
+/// Largest datagram either side ever sends or accepts: a full reference packet, sealed
+/// (1,329 bytes), with room to spare, within one Ethernet frame (1,472 bytes of UDP
+/// payload).
+pub const MAX_DATAGRAM: usize = 1400;
 
 /// First four bytes of every packet.
 pub const MAGIC: [u8; 4] = *b"iSPc";
@@ -37,6 +45,9 @@ pub const PROTOCOL_VERSION: u8 = 1;
 pub const KIND_SENSOR: u8 = 1;
 /// Kind byte (offset 5) of a [`ControlPacket`].
 pub const KIND_CONTROL: u8 = 2;
+/// Kind byte (offset 5) of a [`ReferencePacket`] (optional kind of version 1,
+/// docs/PROTOCOL.md §19).
+pub const KIND_REFERENCE: u8 = 3;
 /// Header length (bytes): magic 4, version 1, kind 1, plant_id 4, epoch 8, seq 8,
 /// send_time_ns 8.
 pub const HEADER_LEN: usize = 34;
@@ -97,6 +108,19 @@ pub struct ControlPacket {
 pub enum Packet {
     Sensor(SensorPacket),
     Control(ControlPacket),
+    Reference(ReferencePacket),
+}
+
+impl Packet {
+    /// The answer to a sample a downlink packet carries: a control packet, or the control
+    /// part of a reference packet.
+    pub fn answer(&self) -> Option<&ControlPacket> {
+        match self {
+            Packet::Control(c) => Some(c),
+            Packet::Reference(r) => Some(&r.answer),
+            Packet::Sensor(_) => None,
+        }
+    }
 }
 
 /// Why a datagram was rejected. Each maps to a counter name via [`DecodeError::reason`].
@@ -163,6 +187,7 @@ pub fn encode(packet: &Packet, buf: &mut Vec<u8>) {
             buf.reserve(CONTROL_LEN);
             codec::options().serialize_into(&mut *buf, &codec::WireControl::from(p))
         }
+        Packet::Reference(p) => codec::encode_reference(p, buf),
     };
     // Unreachable (fixed-size structs well under the limit, and Vec writes cannot fail),
     // but never leave half a packet behind.
@@ -187,24 +212,29 @@ pub fn decode(bytes: &[u8]) -> Result<Packet, DecodeError> {
         return Err(DecodeError::BadVersion(version));
     }
     let kind = bytes.get(5).copied().unwrap_or(0);
-    let want = match kind {
-        KIND_SENSOR => SENSOR_LEN,
-        KIND_CONTROL => CONTROL_LEN,
+    let fits = match kind {
+        KIND_SENSOR => bytes.len() == SENSOR_LEN,
+        KIND_CONTROL => bytes.len() == CONTROL_LEN,
+        KIND_REFERENCE => reference_points(bytes.len()).is_some(),
         other => return Err(DecodeError::UnknownKind(other)),
     };
-    if bytes.len() != want {
+    if !fits {
         return Err(DecodeError::BadLength);
     }
-    let packet = if kind == KIND_SENSOR {
-        let w: codec::WireSensor = codec::options()
-            .deserialize(bytes)
-            .map_err(|_| DecodeError::Malformed)?;
-        Packet::Sensor(w.unchecked())
-    } else {
-        let w: codec::WireControl = codec::options()
-            .deserialize(bytes)
-            .map_err(|_| DecodeError::Malformed)?;
-        Packet::Control(w.unchecked())
+    let packet = match kind {
+        KIND_SENSOR => {
+            let w: codec::WireSensor = codec::options()
+                .deserialize(bytes)
+                .map_err(|_| DecodeError::Malformed)?;
+            Packet::Sensor(w.unchecked())
+        }
+        KIND_CONTROL => {
+            let w: codec::WireControl = codec::options()
+                .deserialize(bytes)
+                .map_err(|_| DecodeError::Malformed)?;
+            Packet::Control(w.unchecked())
+        }
+        _ => Packet::Reference(codec::decode_reference(bytes)?),
     };
     validate(&packet)?;
     Ok(packet)
@@ -215,7 +245,16 @@ pub fn validate(packet: &Packet) -> Result<(), DecodeError> {
     match packet {
         Packet::Sensor(p) => bounds::sensor(p),
         Packet::Control(p) => bounds::control(p),
+        Packet::Reference(p) => bounds::reference(p),
     }
+}
+
+/// The number of points a reference datagram of `len` bytes carries, if that is a
+/// reference packet's length (`REFERENCE_HEAD_LEN + 20 n`, `n <= MAX_REFERENCE_POINTS`).
+pub fn reference_points(len: usize) -> Option<usize> {
+    let body = len.checked_sub(REFERENCE_HEAD_LEN)?;
+    let n = body / REFERENCE_POINT_LEN;
+    (body % REFERENCE_POINT_LEN == 0 && n <= MAX_REFERENCE_POINTS).then_some(n)
 }
 
 /// Write the instant a datagram leaves into the encoded plain packet `buf` (the caller
@@ -245,6 +284,19 @@ pub fn stamp_send(buf: &mut [u8], send_ns: u64) -> bool {
             }
             Err(_) => return false,
         },
+        // The reference packet's fixed part starts with the control packet's layout.
+        Some(KIND_REFERENCE) if reference_points(buf.len()).is_some() => {
+            let head = &mut buf[..CONTROL_LEN];
+            match opts.deserialize::<codec::WireControl>(&*head) {
+                Ok(mut w) => {
+                    let at = send_ns.max(w.ctrl_recv_ns);
+                    w.header.send_time_ns = at;
+                    w.ctrl_send_ns = at;
+                    opts.serialize_into(head, &w)
+                }
+                Err(_) => return false,
+            }
+        }
         _ => return false,
     };
     written.is_ok()

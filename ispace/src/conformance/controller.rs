@@ -8,7 +8,7 @@ use super::link::{ms, Link, Received, ANSWER_WAIT};
 use common::geom::{Command, Pose};
 use common::path::Path;
 use common::wire::vectors::example_control;
-use common::wire::{self, ControlPacket, Header, Packet, SensorPacket};
+use common::wire::{self, ControlPacket, Header, Packet, ReferencePacket, SensorPacket};
 use std::time::Instant;
 
 /// Largest forward jump of `sample_seq` a controller accepts (§12.1).
@@ -97,8 +97,9 @@ impl Plant {
         };
         self.unanswered = 0;
         self.link.saw_round_trip(at - sent_at);
+        // A reference packet (a controller running `stream`) answers like a control packet.
         let answer = match self.link.open(&got) {
-            Ok(Packet::Control(c)) => c,
+            Ok(Packet::Control(c) | Packet::Reference(ReferencePacket { answer: c, .. })) => c,
             Ok(Packet::Sensor(_)) => return Err("answered with a sensor packet".into()),
             Err(e) => {
                 return Err(format!(
@@ -144,6 +145,9 @@ impl Plant {
     pub(super) fn describe(&self, b: &[u8]) -> String {
         match self.link.open(b) {
             Ok(Packet::Control(c)) => format!("a control packet echoing {}", c.echo_sample_seq),
+            Ok(Packet::Reference(r)) => {
+                format!("a reference packet echoing {}", r.answer.echo_sample_seq)
+            }
             Ok(Packet::Sensor(_)) => "a sensor packet".into(),
             Err(e) => format!("{} bytes that do not decode ({})", b.len(), e.reason()),
         }

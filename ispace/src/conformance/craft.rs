@@ -93,6 +93,10 @@ fn with_value(packet: &Packet, v: f64) -> Packet {
             c.cmd.v = v;
             Packet::Control(c)
         }
+        Packet::Reference(mut r) => {
+            r.answer.cmd.v = v;
+            Packet::Reference(r)
+        }
     }
 }
 

@@ -66,7 +66,7 @@ impl Controller {
                 self.log.push(s);
                 Ok(s)
             }
-            Ok(Packet::Control(_)) => Err("sent a control packet".into()),
+            Ok(Packet::Control(_) | Packet::Reference(_)) => Err("sent a control packet".into()),
             Err(e) => Err(format!(
                 "sent {} bytes that do not decode ({})",
                 r.bytes.len(),
