@@ -29,6 +29,29 @@ pub struct Args {
     /// Print the JSON result on stdout instead of the table.
     #[arg(long)]
     pub json: bool,
+    /// Only these compensators, comma-separated (default: every one of the arena's).
+    #[arg(long, value_delimiter = ',', value_parser = compensator)]
+    pub compensators: Vec<MiddlewareKind>,
+    /// Only these scenarios, comma-separated: ispace, ispace+0.35s, 600ms, ispace+ge1%,
+    /// heavy-tail (default: all).
+    #[arg(long, value_delimiter = ',', value_parser = scenario_name)]
+    pub scenarios: Vec<String>,
+}
+
+fn compensator(s: &str) -> Result<MiddlewareKind, String> {
+    s.parse().map_err(|e: common::scenario::ScenarioError| e.0)
+}
+
+fn scenario_name(s: &str) -> Result<String, String> {
+    let names: Vec<&str> = SCENARIOS.iter().map(|c| c.name).collect();
+    if names.contains(&s) {
+        Ok(s.to_string())
+    } else {
+        Err(format!(
+            "unknown arena scenario `{s}` (known: {})",
+            names.join(", ")
+        ))
+    }
 }
 
 /// A scenario of the arena: its name, its `ispace sim` flags, whether it has real runs.
@@ -89,6 +112,7 @@ pub const COMPENSATORS: &[MiddlewareKind] = &[
     MiddlewareKind::Speed,
     MiddlewareKind::Replay,
     MiddlewareKind::Playout,
+    MiddlewareKind::Stream,
 ];
 
 /// What one run gave.
@@ -294,11 +318,22 @@ pub fn main(args: Args) -> anyhow::Result<()> {
     let mut hold_patch = own(&hold_args);
     hold_patch.push(mean_rtt.to_string());
     let hold = sim_run(&hold_patch)?;
-    let jobs: Vec<(usize, usize, u64)> = (0..SCENARIOS.len())
-        .flat_map(|s| (0..COMPENSATORS.len()).flat_map(move |c| (0..runs).map(move |k| (s, c, k))))
+    let comps: Vec<MiddlewareKind> = if args.compensators.is_empty() {
+        COMPENSATORS.to_vec()
+    } else {
+        args.compensators.clone()
+    };
+    let scens: Vec<usize> = (0..SCENARIOS.len())
+        .filter(|&s| {
+            args.scenarios.is_empty() || args.scenarios.iter().any(|n| n == SCENARIOS[s].name)
+        })
         .collect();
-    for s in 0..SCENARIOS.len() {
-        for &mw in COMPENSATORS {
+    let jobs: Vec<(usize, usize, u64)> = scens
+        .iter()
+        .flat_map(|&s| (0..comps.len()).flat_map(move |c| (0..runs).map(move |k| (s, c, k))))
+        .collect();
+    for &s in &scens {
+        for &mw in &comps {
             resolve(scenario(&cell_patch(&cx, s, mw, seed0))?)?;
         }
     }
@@ -307,7 +342,7 @@ pub fn main(args: Args) -> anyhow::Result<()> {
         &jobs,
         args.common.threads(),
         args.common.quiet,
-        |&(s, c, k)| sim_run(&cell_patch(&cx, s, COMPENSATORS[c], seed0 + k)),
+        |&(s, c, k)| sim_run(&cell_patch(&cx, s, comps[c], seed0 + k)),
     )?;
     let mut cells = vec![Cell {
         compensator: "hold (reference)".into(),
@@ -318,8 +353,9 @@ pub fn main(args: Args) -> anyhow::Result<()> {
     let mut csv = String::from(
         "compensator,scenario,mode,seed,reached,j,j1,j2,rms_m,worst_m,prediction_error_m\n",
     );
-    for (s, sc) in SCENARIOS.iter().enumerate() {
-        for (c, mw) in COMPENSATORS.iter().enumerate() {
+    for &s in &scens {
+        let sc = &SCENARIOS[s];
+        for (c, mw) in comps.iter().enumerate() {
             let rs: Vec<RunResult> = jobs
                 .iter()
                 .zip(&done)
@@ -349,8 +385,9 @@ pub fn main(args: Args) -> anyhow::Result<()> {
             });
         }
     }
-    for (s, sc) in SCENARIOS.iter().enumerate().filter(|(_, s)| s.real) {
-        for &mw in COMPENSATORS {
+    for &s in scens.iter().filter(|&&s| SCENARIOS[s].real) {
+        let sc = &SCENARIOS[s];
+        for &mw in &comps {
             let mut rs = Vec::new();
             for k in 0..args.real_runs {
                 let name =
