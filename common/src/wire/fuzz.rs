@@ -1,4 +1,4 @@
-//! A seeded fuzz loop over the decoders of every packet kind, plain ([`super::decode`]) and
+//! A seeded fuzz loop over the decoders of every packet kind (sensor, control, reference), plain ([`super::decode`]) and
 //! authenticated ([`crate::auth::open`]): 1,000,000 cases of random bytes, truncations,
 //! extensions, byte mutations of valid packets, NaN/inf written over each `f64` field and
 //! absurd sequence numbers and timestamps written over each integer field. No case may
@@ -12,8 +12,29 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use super::tests::{enc, rand_control, rand_sensor};
+use super::vectors::example_reference;
 use super::*;
 use crate::auth::{self, Key};
+
+/// A reference packet of 1 to [`MAX_REFERENCE_POINTS`] points around a random answer.
+fn rand_reference(rng: &mut ChaCha8Rng) -> ReferencePacket {
+    let mut r = example_reference();
+    r.answer = rand_control(rng);
+    r.plan = Plan::new(
+        rng.gen_range(0..1 << 30),
+        rng.gen_range(1_000_000..100_000_000),
+    );
+    for _ in 0..rng.gen_range(1..=MAX_REFERENCE_POINTS) {
+        r.plan.push(ReferencePoint {
+            x: rng.gen_range(-10.0..10.0),
+            y: rng.gen_range(-10.0..10.0),
+            phi: rng.gen_range(-7.0..7.0),
+            v: rng.gen_range(-1.0..1.0),
+            omega: rng.gen_range(-3.0..3.0),
+        });
+    }
+    r
+}
 
 /// Offsets of the `f64` fields of each kind (see docs/PROTOCOL.md).
 const SENSOR_F64: [usize; 8] = [50, 58, 66, 82, 90, 98, 106, 122];
@@ -39,11 +60,12 @@ fn a_million_hostile_datagrams() {
     let mut buf = vec![0u8; 400];
     let cases = 1_000_000;
     for i in 0..cases {
-        let sensor = rng.gen_bool(0.5);
-        let packet = if sensor {
-            Packet::Sensor(rand_sensor(&mut rng))
-        } else {
-            Packet::Control(rand_control(&mut rng))
+        let kind = rng.gen_range(0..3);
+        let sensor = kind == 0;
+        let packet = match kind {
+            0 => Packet::Sensor(rand_sensor(&mut rng)),
+            1 => Packet::Control(rand_control(&mut rng)),
+            _ => Packet::Reference(rand_reference(&mut rng)),
         };
         let plain = enc(&packet);
         let mut sealed = plain.clone();
@@ -65,7 +87,7 @@ fn a_million_hostile_datagrams() {
             1 => b.truncate(rng.gen_range(0..b.len())),
             // Extended (up to oversized).
             2 => {
-                let extra = rng.gen_range(1..300);
+                let extra = rng.gen_range(1..1500);
                 b.extend((0..extra).map(|_| rng.gen::<u8>()));
             }
             // Random bytes overwritten.
@@ -75,7 +97,15 @@ fn a_million_hostile_datagrams() {
                     b[j] = rng.gen();
                 }
             }
-            // NaN / inf / huge over an f64 field.
+            // NaN / inf / huge over a plan point's f32 field.
+            5 if kind == 2 && b.len() > REFERENCE_HEAD_LEN + 4 => {
+                let v = [f32::NAN, f32::INFINITY, f32::NEG_INFINITY, 1e30, -1e30];
+                let fields = (b.len() - REFERENCE_HEAD_LEN) / 4;
+                let at = REFERENCE_HEAD_LEN + 4 * rng.gen_range(0..fields);
+                b[at..at + 4].copy_from_slice(&v[rng.gen_range(0..5)].to_le_bytes());
+            }
+            // NaN / inf / huge over an f64 field (a reference packet's answer has the
+            // control packet's layout).
             5 => {
                 let offs: &[usize] = if sensor { &SENSOR_F64 } else { &CONTROL_F64 };
                 let v = [f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 1e300, -1e300];

@@ -22,6 +22,8 @@ pub mod vectors;
 #[cfg(test)]
 mod fuzz;
 #[cfg(test)]
+mod reference_tests;
+#[cfg(test)]
 mod tests;
 
 use bincode::Options;

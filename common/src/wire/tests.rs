@@ -195,7 +195,7 @@ fn header_errors() {
     let mut b = good.clone();
     b[4] = 2;
     assert_eq!(reject(&b), DecodeError::BadVersion(2));
-    for k in [0u8, 3, 255] {
+    for k in [0u8, 4, 255] {
         let mut b = good.clone();
         b[5] = k;
         assert_eq!(reject(&b), DecodeError::UnknownKind(k));
@@ -324,16 +324,16 @@ fn every_truncation_rejected() {
 #[test]
 fn random_bytes_never_panic() {
     let mut rng = ChaCha8Rng::seed_from_u64(0x5EED_0002);
-    let mut buf = vec![0u8; 300];
+    let mut buf = vec![0u8; MAX_DATAGRAM + 100];
     let mut reasons = std::collections::BTreeMap::new();
     for i in 0..100_000 {
-        let n = rng.gen_range(0..300);
+        let n = rng.gen_range(0..buf.len());
         rng.fill(&mut buf[..n]);
         // A third of the cases get a valid header prefix, to reach the later stages.
         if i % 3 == 0 && n >= 6 {
             buf[..4].copy_from_slice(&MAGIC);
             buf[4] = PROTOCOL_VERSION;
-            buf[5] = rng.gen_range(1..=2);
+            buf[5] = rng.gen_range(1..=3);
         }
         let r = decode(&buf[..n]);
         *reasons

@@ -2,7 +2,9 @@
 //! the example key, and the document's hex blocks, read from the document itself (so the
 //! codec's unit tests and `ispace conformance` check the bytes a third party reads).
 
-use super::{ControlPacket, Header, SensorPacket, FLAG_DONE};
+use super::{
+    ControlPacket, Header, Plan, ReferencePacket, ReferencePoint, SensorPacket, FLAG_DONE,
+};
 use crate::geom::{Command, Pose};
 
 /// `docs/PROTOCOL.md`, as built into the binary.
@@ -47,6 +49,33 @@ pub fn example_control() -> ControlPacket {
         ctrl_recv_ns: 987_000_000,
         ctrl_send_ns: 987_654_000,
         flags: FLAG_DONE,
+    }
+}
+
+/// The example reference packet (hex block `reference`): the example control packet
+/// without `FLAG_DONE`, and a plan of two points 50 ms apart starting at the sample.
+pub fn example_reference() -> ReferencePacket {
+    let mut plan = Plan::new(0, 50_000_000);
+    plan.push(ReferencePoint {
+        x: 1.5,
+        y: -0.25,
+        phi: 0.5,
+        v: 0.375,
+        omega: -0.75,
+    });
+    plan.push(ReferencePoint {
+        x: 1.5,
+        y: -0.25,
+        phi: 0.5,
+        v: 0.0,
+        omega: 0.0,
+    });
+    ReferencePacket {
+        answer: ControlPacket {
+            flags: 0,
+            ..example_control()
+        },
+        plan,
     }
 }
 
