@@ -34,6 +34,8 @@ pub mod speed;
 pub mod stream;
 
 #[cfg(test)]
+mod stream_tests;
+#[cfg(test)]
 mod tests;
 
 use crate::geom::{Command, Pose};

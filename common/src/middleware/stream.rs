@@ -43,6 +43,11 @@ pub const RTT_BEFORE_ANY: f64 = 1.0;
 /// Plans remembered, by the sample they answer, to find the one the robot holds.
 const PLANS_KEPT: usize = 8;
 
+/// `x` rounded up, forgiving rounding errors (`0.3 / 0.01` is 30, not 31).
+fn ceil(x: f64) -> f64 {
+    (x - 1e-9).ceil()
+}
+
 /// The plan being built for the last sample.
 struct Building {
     /// The model at the end of the in-flight part, and that step's index.
@@ -89,7 +94,7 @@ impl Stream {
     /// The point spacing in periods for a horizon `h` (s), within the wire's bounds.
     fn spacing(&self, h: f64) -> u64 {
         let t = self.period;
-        let fit = (h / t / (MAX_REFERENCE_POINTS - 1) as f64).ceil();
+        let fit = ceil(h / t / (MAX_REFERENCE_POINTS - 1) as f64);
         let lo = (MIN_PLAN_SPACING_NS as f64 * 1e-9 / t).ceil().max(1.0);
         let hi = (MAX_PLAN_SPACING_NS as f64 * 1e-9 / t).floor().max(1.0);
         fit.clamp(lo, hi) as u64
@@ -119,8 +124,7 @@ impl Middleware for Stream {
         }
         let h = self.horizon();
         let m = self.spacing(h);
-        let last =
-            (((h / t) / m as f64).ceil() as u64).clamp(1, MAX_REFERENCE_POINTS as u64 - 1) * m;
+        let last = (ceil(h / t / m as f64) as u64).clamp(1, MAX_REFERENCE_POINTS as u64 - 1) * m;
         let land = ((self.tau_hat() / t).round() as u64).min(last);
         let spacing_ns = crate::plant_core::secs_to_ns(m as f64 * t) as u32;
         let mut plan = Plan::new(0, spacing_ns);

@@ -49,6 +49,8 @@ pub use simulated::SimulatedUgv;
 pub type PlantCore = PlantSession<SimulatedUgv>;
 
 #[cfg(test)]
+mod plan_tests;
+#[cfg(test)]
 mod seam_tests;
 #[cfg(test)]
 mod tests;
