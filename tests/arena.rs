@@ -1,6 +1,7 @@
 //! `ispace lab arena` at a small N: the `--json` shape, every compensator on every
 //! scenario, the reference rows, and the figures the arena exists to show (the predictors
-//! report a prediction error, the others none; gsm+ completes and beats no compensation).
+//! report a prediction error, the others none; gsm+ completes and beats no compensation;
+//! stream beats gsm+ on the long and the iSpace delays).
 
 use ispace_integration::{bin, scratch};
 use serde_json::Value;
@@ -57,8 +58,10 @@ fn the_arena_runs_every_compensator_on_every_scenario() {
         "ispace+ge1%",
         "heavy-tail",
     ];
-    let comps = ["none", "gsm", "gsm+", "speed", "replay", "playout"];
-    // The reference row (one command per mean RTT, no delay) and 5 x 6 cells of 3 runs.
+    let comps = [
+        "none", "gsm", "gsm+", "speed", "replay", "playout", "stream",
+    ];
+    // The reference row (one command per mean RTT, no delay) and 5 x 7 cells of 3 runs.
     assert_eq!(cells.len(), 1 + scenarios.len() * comps.len());
     assert!(cells[0]["compensator"]
         .as_str()
@@ -74,7 +77,7 @@ fn the_arena_runs_every_compensator_on_every_scenario() {
         for c in comps {
             let x = cell(s, c);
             assert_eq!(x["runs"], 3);
-            let predicts = matches!(c, "gsm" | "gsm+" | "replay" | "playout");
+            let predicts = matches!(c, "gsm" | "gsm+" | "replay" | "playout" | "stream");
             let e = &x["prediction_error_mm"];
             assert_eq!(
                 e.is_number(),
@@ -89,8 +92,18 @@ fn the_arena_runs_every_compensator_on_every_scenario() {
             "{s}"
         );
     }
+    // Streamed references take the network out of the fast loop: better than gsm+ where
+    // the delay is long or variable.
+    for s in ["ispace", "ispace+0.35s", "600ms"] {
+        let (st, best) = (cell(s, "stream"), cell(s, "gsm+"));
+        assert_eq!(st["completion"], 1.0, "{s}");
+        assert!(
+            st["j_mean"].as_f64().unwrap() < best["j_mean"].as_f64().unwrap(),
+            "{s}"
+        );
+    }
     // The model predictors are right to a few millimetres on the iSpace law.
-    for c in ["gsm+", "replay", "playout"] {
+    for c in ["gsm+", "replay", "playout", "stream"] {
         let e = cell("ispace", c)["prediction_error_mm"].as_f64().unwrap();
         assert!(e < 5.0, "{c}: {e} mm");
     }
