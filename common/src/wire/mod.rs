@@ -106,6 +106,9 @@ pub struct ControlPacket {
     pub flags: u8,
 }
 
+/// A decoded packet. The reference packet holds its plan inline (1.3 kB): decoding never
+/// allocates, whatever the input, and packets stay `Copy`.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Packet {
     Sensor(SensorPacket),

@@ -44,7 +44,7 @@ fn sizes_fit_one_frame_and_the_layout_extends_the_control_packet() {
     let full = enc(&Packet::Reference(reference(MAX_REFERENCE_POINTS)));
     assert_eq!(full.len(), 97 + 20 * MAX_REFERENCE_POINTS);
     assert!(full.len() + crate::auth::TAG_LEN <= MAX_DATAGRAM);
-    assert!(MAX_DATAGRAM <= 1472, "one Ethernet frame of UDP payload");
+    const { assert!(MAX_DATAGRAM <= 1472, "one Ethernet frame of UDP payload") };
     let r = reference(3);
     let b = enc(&Packet::Reference(r));
     let c = enc(&Packet::Control(r.answer));
