@@ -3,14 +3,12 @@
 //! unknown samples, lets the watchdog stop it, and a plant that does not track plans
 //! applies the packet's command.
 
-use super::tests::sensor;
+use super::tests::{answer_to, encoded as bytes, sensor};
 use super::*;
 use crate::geom::{Command, Pose};
 use crate::path::Path;
 use crate::ugv::UgvParams;
-use crate::wire::{
-    self, ControlPacket, Header, Packet, Plan, ReferencePacket, ReferencePoint, SensorPacket,
-};
+use crate::wire::{Packet, Plan, ReferencePacket, ReferencePoint, SensorPacket};
 
 fn plant(track: bool, watchdog: f64) -> PlantCore {
     let cfg = PlantConfig {
@@ -21,32 +19,9 @@ fn plant(track: bool, watchdog: f64) -> PlantCore {
     PlantCore::new(cfg, UgvParams::ana2(), Path::builtin("ispace").unwrap())
 }
 
-fn answer(s: &SensorPacket, seq: u64, cmd: Command) -> ControlPacket {
-    ControlPacket {
-        header: Header {
-            plant_id: s.header.plant_id,
-            epoch: s.header.epoch,
-            seq,
-            send_time_ns: 0,
-        },
-        echo_sample_seq: s.sample_seq,
-        echo_sample_time_ns: s.sample_time_ns,
-        cmd,
-        ctrl_recv_ns: 0,
-        ctrl_send_ns: 0,
-        flags: 0,
-    }
-}
-
-fn bytes(p: &Packet) -> Vec<u8> {
-    let mut b = Vec::new();
-    wire::encode(p, &mut b);
-    b
-}
-
 fn reference(s: &SensorPacket, plan: Plan) -> Vec<u8> {
     bytes(&Packet::Reference(ReferencePacket {
-        answer: answer(s, s.sample_seq, Command::new(0.1, 0.0)),
+        answer: answer_to(s, Command::new(0.1, 0.0), 0),
         plan,
     }))
 }
@@ -187,7 +162,7 @@ fn a_control_packet_drops_the_plan() {
         next = p.poll_transmit().map(|b| sensor(&b));
     }
     let s = next.unwrap();
-    let ctrl = bytes(&Packet::Control(answer(&s, 9, Command::new(0.2, 0.0))));
+    let ctrl = bytes(&Packet::Control(answer_to(&s, Command::new(0.2, 0.0), 0)));
     assert!(p.handle_datagram(0.3, &ctrl));
     assert!(p.plan().is_none());
     assert_eq!(p.robot().command(), Command::new(0.2, 0.0));

@@ -6,7 +6,7 @@ use super::tests::sensor;
 use super::*;
 use crate::geom::{Command, Pose};
 use crate::path::Path;
-use crate::wire::{self, ControlPacket, Header, Packet, SensorPacket, FLAG_DONE};
+use crate::wire::{Packet, SensorPacket, FLAG_DONE};
 
 /// Wheel radius and half track of the test robot's wheel speeds (m).
 const R: f64 = 0.1;
@@ -94,23 +94,7 @@ fn session(robot: TestRobot) -> PlantSession<TestRobot> {
 }
 
 fn answer(s: &SensorPacket, cmd: Command, flags: u8) -> Vec<u8> {
-    let p = Packet::Control(ControlPacket {
-        header: Header {
-            plant_id: s.header.plant_id,
-            epoch: s.header.epoch,
-            seq: s.sample_seq,
-            send_time_ns: 0,
-        },
-        echo_sample_seq: s.sample_seq,
-        echo_sample_time_ns: s.sample_time_ns,
-        cmd,
-        ctrl_recv_ns: 0,
-        ctrl_send_ns: 0,
-        flags,
-    });
-    let mut buf = Vec::new();
-    wire::encode(&p, &mut buf);
-    buf
+    super::tests::encoded(&Packet::Control(super::tests::answer_to(s, cmd, flags)))
 }
 
 /// Tick to `until`, answering every sample `rtt` later with `cmd`.

@@ -22,8 +22,9 @@ pub(super) fn sensor(bytes: &[u8]) -> SensorPacket {
     }
 }
 
-fn reply(s: &SensorPacket, v: f64) -> Vec<u8> {
-    let p = Packet::Control(ControlPacket {
+/// The controller's answer to `s`: `cmd` with `flags`, numbered by the sample.
+pub(super) fn answer_to(s: &SensorPacket, cmd: Command, flags: u8) -> ControlPacket {
+    ControlPacket {
         header: Header {
             plant_id: s.header.plant_id,
             epoch: s.header.epoch,
@@ -32,14 +33,22 @@ fn reply(s: &SensorPacket, v: f64) -> Vec<u8> {
         },
         echo_sample_seq: s.sample_seq,
         echo_sample_time_ns: s.sample_time_ns,
-        cmd: Command::new(v, 0.0),
+        cmd,
         ctrl_recv_ns: 0,
         ctrl_send_ns: 0,
-        flags: 0,
-    });
+        flags,
+    }
+}
+
+/// `p` encoded.
+pub(super) fn encoded(p: &Packet) -> Vec<u8> {
     let mut buf = Vec::new();
-    wire::encode(&p, &mut buf);
+    wire::encode(p, &mut buf);
     buf
+}
+
+fn reply(s: &SensorPacket, v: f64) -> Vec<u8> {
+    encoded(&Packet::Control(answer_to(s, Command::new(v, 0.0), 0)))
 }
 
 /// Drive a core through 2 s of ticks `late` after their instants, each sample answered
