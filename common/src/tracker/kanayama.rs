@@ -3,7 +3,8 @@
 //! reference pose `p_r` and its feed-forward `(v_r, omega_r)` at one instant, the error
 //! `e = R(-phi) (p_r - p)` in the robot frame (`e_x` ahead, `e_y` to the left,
 //! `e_phi = wrap(phi_r - phi)`), and
-//! `v = v_r cos e_phi + k_x e_x`, `omega = omega_r + v_r (k_y e_y + k_phi sin e_phi)`.
+//! `v = v_r cos e_phi + k_x e_x`, `omega = omega_r + v_r (k_y e_y + k_phi sin e_phi)`,
+//! the position errors saturated at [`KanayamaGains::max_error`].
 //!
 //! The plant runs it at its own period on a plan of the `stream` middleware
 //! ([`crate::wire::Plan`], [`PlanTracker`]); the middleware runs the same law on its
@@ -22,6 +23,10 @@ pub struct KanayamaGains {
     pub k_y: f64,
     /// Heading gain (1/m); `2 sqrt(k_y)` damps the cross-track error critically.
     pub k_phi: f64,
+    /// The position errors are saturated at this (m) before the gains: a plan far from
+    /// the robot (one that started before the robot could follow it) is joined at a
+    /// bounded extra speed, never at the gains' full pull.
+    pub max_error: f64,
 }
 
 /// The gains of the plant's local tracking (docs/ARENA.md, `stream`): the along-track
@@ -32,12 +37,17 @@ pub const KANAYAMA_GAINS: KanayamaGains = KanayamaGains {
     k_x: 5.0,
     k_y: 36.0,
     k_phi: 12.0,
+    max_error: 0.03,
 };
 
 /// The command that tracks `reference` (pose, feed-forward) from `pose`; STOP for
 /// non-finite input.
 pub fn kanayama(g: &KanayamaGains, pose: Pose, reference: Pose, ff: Command) -> Command {
     let (e_x, e_y) = robot_frame_error(pose, [reference.x, reference.y]);
+    let (e_x, e_y) = (
+        e_x.clamp(-g.max_error, g.max_error),
+        e_y.clamp(-g.max_error, g.max_error),
+    );
     let e_phi = wrap_angle(reference.phi - pose.phi);
     let cmd = Command::new(
         ff.v * e_phi.cos() + g.k_x * e_x,
@@ -98,5 +108,15 @@ mod tests {
             kanayama(g, Pose::new(f64::NAN, 0.0, 0.0), at, ff),
             Command::STOP
         );
+    }
+
+    #[test]
+    fn a_far_reference_is_joined_at_a_bounded_pull() {
+        let g = &KANAYAMA_GAINS;
+        let ff = Command::new(0.4, 0.0);
+        let far = kanayama(g, Pose::default(), Pose::new(2.0, 1.0, 0.0), ff);
+        let near = kanayama(g, Pose::default(), Pose::new(0.03, 0.03, 0.0), ff);
+        assert_eq!(far, near);
+        assert!((far.v - (0.4 + g.k_x * g.max_error)).abs() < 1e-12);
     }
 }
