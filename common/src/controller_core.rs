@@ -368,6 +368,9 @@ fn decide(
     if mw.predicts() {
         s.prediction = Some((sensor.sample_seq, sample_t, predicted));
     }
+    for p in mw.poll_walk() {
+        s.tracker.compute(*p, &cfg.path);
+    }
     let out = s.tracker.compute(predicted, &cfg.path);
     let done = cfg.path.at_goal(pose.x, pose.y, cfg.goal_radius);
     let (cmd, plan) = if done {

@@ -7,6 +7,8 @@
 //! 1. `handle_rtt(rtt)` when the sample reports an RTT not seen before;
 //! 2. `handle_sample(now, &sample)`;
 //! 3. `poll_pose()`: the pose the tracker runs on (a prediction, or the measured pose);
+//!    before it the tracker is shown each pose of `poll_walk()` (`stream`: the sample's
+//!    pose; empty for the others);
 //! 4. the tracker computes its output on that pose; unless the run is done,
 //!    `handle_tracker(&out)` then `poll_command()`: the command to send;
 //! 5. unless the run is done, `poll_reference(&tracker, &path)`: a plan for the plant to
@@ -71,6 +73,12 @@ pub trait Middleware: Send {
     fn handle_sample(&mut self, now: f64, sample: &Sample);
     /// The pose the tracker should run on for the last sample.
     fn poll_pose(&self) -> Pose;
+    /// Poses the stateful tracker should see, in order, before [`Middleware::poll_pose`]
+    /// (poses the robot passed through, so its reference search follows the robot).
+    /// Empty by default.
+    fn poll_walk(&self) -> &[Pose] {
+        &[]
+    }
     /// The tracker's output on [`Middleware::poll_pose`].
     fn handle_tracker(&mut self, out: &TrackerOutput);
     /// The command to send for the last tracker output (never non-finite).

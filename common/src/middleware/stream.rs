@@ -14,7 +14,11 @@
 //!    the landing delay `tau` (the NTE window's median, as `replay`); those ticks are the
 //!    plan's first points, so a plan that lands early or late finds the robot's predicted
 //!    motion there. The pose at `tau` is [`Middleware::poll_pose`] (the prediction whose
-//!    error the controller measures), and the tracker runs on it.
+//!    error the controller measures), and the tracker runs on it, after it has seen the
+//!    sample's own pose ([`Middleware::poll_walk`]): a tracker whose reference search
+//!    never moves backwards (`crate::tracker::navigation`) must not see the robot jump
+//!    beyond its look-ahead between two calls, as it would after a lost sample while the
+//!    robot ran on its plan.
 //! 2. **Roll-out** (`poll_reference`): from there the tracker's copy runs on the model's
 //!    pose every period, the model follows its command, until the horizon
 //!    `H = 2 max(window) + HORIZON_MARGIN` (1 s for the max before any RTT): this landing
@@ -68,6 +72,8 @@ pub struct Stream {
     goal_radius: f64,
     sent: VecDeque<(u64, PlanTracker)>,
     building: Option<Building>,
+    /// The last sample's pose, shown to the tracker before the prediction.
+    measured: [Pose; 1],
     predicted: Pose,
     cmd: Command,
 }
@@ -81,6 +87,7 @@ impl Stream {
             goal_radius: spec.goal_radius,
             sent: VecDeque::with_capacity(PLANS_KEPT),
             building: None,
+            measured: [Pose::default()],
             predicted: Pose::default(),
             cmd: Command::STOP,
         }
@@ -117,6 +124,7 @@ impl Middleware for Stream {
 
     fn handle_sample(&mut self, _now: f64, s: &Sample) {
         self.building = None;
+        self.measured = [s.pose];
         self.predicted = s.pose;
         let t = self.period;
         if !(s.pose.is_finite() && s.measured.is_finite() && s.applied.is_finite()) {
@@ -154,6 +162,10 @@ impl Middleware for Stream {
             plan,
             sample: (s.seq, s.t),
         });
+    }
+
+    fn poll_walk(&self) -> &[Pose] {
+        &self.measured
     }
 
     fn poll_pose(&self) -> Pose {

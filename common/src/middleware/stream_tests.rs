@@ -41,6 +41,11 @@ fn plan_for(
     s: &Sample,
 ) -> (Pose, TrackerOutput, Plan) {
     mw.handle_sample(0.0, s);
+    // The tracker sees the sample's pose, then runs on the prediction.
+    assert_eq!(mw.poll_walk(), &[s.pose]);
+    for p in mw.poll_walk() {
+        tracker.compute(*p, path);
+    }
     let pose = mw.poll_pose();
     let out = tracker.compute(pose, path);
     mw.handle_tracker(&out);
@@ -72,7 +77,9 @@ fn the_plan_is_the_trackers_closed_loop_on_the_model() {
         ugv.step(T);
     }
     assert_eq!(pose, ugv.pose());
-    // ...then the controller's tracker (a copy of its state) on the model every period.
+    // ...then the controller's tracker (a copy of its state), having seen the sample's
+    // pose, on the model every period.
+    copy.compute(s.pose, &path);
     assert_eq!(copy.compute(pose, &path), out);
     let mut cmd = out.cmd;
     for k in 5..31 {
