@@ -138,28 +138,28 @@ fn against_our_controller_and_broken_ones() {
     let keyed = ["--key-file", k.as_str()];
     let mut passed = BTreeSet::new();
     let mut caught = BTreeSet::new();
-    for extra in [&[][..], &keyed[..]] {
+    let stream = ["--middleware", "stream"];
+    for extra in [&[][..], &keyed[..], &stream[..]] {
         let (_c, addr) = controller("127.0.0.1:0", &[&["--path", "turn90"], extra].concat());
         let run = test_controller(addr, extra);
         run.print(&format!("our controller {extra:?}"));
-        let na: &[&str] = if extra.is_empty() {
-            &[
-                "malformed.malformed",
-                "auth.unauthenticated",
-                "auth.bad_tag",
-                "auth.replay",
-            ]
+        let mut na = vec!["malformed.malformed"];
+        if extra != stream {
+            na.push("reference.plan");
+        }
+        if extra == keyed {
+            na.push("auth.sealed_without_key");
         } else {
-            &["malformed.malformed", "auth.sealed_without_key"]
-        };
-        assert_passes(&run, na);
+            na.extend(["auth.unauthenticated", "auth.bad_tag", "auth.replay"]);
+        }
+        assert_passes(&run, &na);
         passed.extend(run.with("pass"));
     }
     let key = || Some(common::auth::Key::from_file_bytes(KEY.as_bytes()).unwrap());
-    let broken: [(Flaw, bool, &[&str]); 5] = [
+    let broken: [(Flaw, &[&str], &[&str]); 7] = [
         (
             Flaw::Echo,
-            false,
+            &[],
             &[
                 "vectors",
                 "session.start",
@@ -169,7 +169,7 @@ fn against_our_controller_and_broken_ones() {
         ),
         (
             Flaw::Echo,
-            true,
+            &keyed,
             &[
                 "vectors",
                 "auth.bad_tag",
@@ -177,18 +177,23 @@ fn against_our_controller_and_broken_ones() {
                 "auth.replay",
             ],
         ),
-        (Flaw::IgnoresEpochs, false, &["epoch.new"]),
-        (Flaw::AcceptsBadTag, true, &["auth.bad_tag"]),
+        (Flaw::IgnoresEpochs, &[], &["epoch.new"]),
+        (Flaw::AcceptsBadTag, &keyed, &["auth.bad_tag"]),
         (
             Flaw::NoEcho,
-            false,
+            &[],
             &["vectors", "session.start", "answer.echo"],
         ),
+        // Unkeyed, a sound controller that answers with control packets where the
+        // scenario says `stream`.
+        (Flaw::AcceptsBadTag, &stream, &["reference.plan"]),
+        (Flaw::ShortPlan, &stream, &["reference.plan"]),
     ];
-    for (flaw, keyed_run, expected) in broken {
+    for (flaw, extra, expected) in broken {
+        let keyed_run = extra == keyed;
         let peer = BrokenController::start(flaw, if keyed_run { key() } else { None });
-        let run = test_controller(peer.addr, if keyed_run { &keyed[..] } else { &[] });
-        run.print(&format!("{flaw:?} keyed {keyed_run}"));
+        let run = test_controller(peer.addr, extra);
+        run.print(&format!("{flaw:?} {extra:?}"));
         assert_fails(&run, expected);
         caught.extend(run.with("fail"));
     }

@@ -2,14 +2,18 @@
 //! it claims to: each runs on a thread over a loopback socket until dropped.
 //!
 //! * [`BrokenController`]: a UDP echo, or a controller that answers every fresh sample
-//!   but ignores epochs, accepts any tag, or does not echo the sample it answers.
+//!   but ignores epochs, accepts any tag, does not echo the sample it answers, or sends
+//!   plans that are over before they arrive.
 //! * [`NaivePlant`]: a plant that sends a sample every period whatever happens, stamps no
 //!   send time, reports no RTT, and applies any datagram that looks like a command
 //!   (reading fields at their offsets, checking nothing: no tag, no epoch, no echo).
 
 use common::auth::{self, Key, TAG_LEN};
 use common::geom::{Command, Pose};
-use common::wire::{self, ControlPacket, Header, Packet, SensorPacket, PROTOCOL_VERSION};
+use common::wire::{
+    self, ControlPacket, Header, Packet, Plan, ReferencePacket, ReferencePoint, SensorPacket,
+    PROTOCOL_VERSION,
+};
 use std::collections::HashMap;
 use std::net::{SocketAddr, UdpSocket};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -28,6 +32,9 @@ pub enum Flaw {
     AcceptsBadTag,
     /// Answers with its own counter and time 0 instead of the sample's number and time.
     NoEcho,
+    /// Answers with reference packets (§19) whose plan is one point due at the sample's
+    /// instant: over before the answer can reach the plant.
+    ShortPlan,
 }
 
 /// A peer thread and its address; stopped and joined when dropped.
@@ -138,7 +145,17 @@ impl BrokenController {
             let t3 = origin.elapsed().as_nanos() as u64 + 1;
             reply.ctrl_send_ns = t3;
             reply.header.send_time_ns = t3;
-            let _ = s.send_to(&seal_if(key.as_ref(), &Packet::Control(reply)), from);
+            let answer = if flaw == Flaw::ShortPlan {
+                let mut plan = Plan::new(0, 10_000_000);
+                plan.push(ReferencePoint::new(p.pose, reply.cmd));
+                Packet::Reference(ReferencePacket {
+                    answer: reply,
+                    plan,
+                })
+            } else {
+                Packet::Control(reply)
+            };
+            let _ = s.send_to(&seal_if(key.as_ref(), &answer), from);
         })
     }
 }

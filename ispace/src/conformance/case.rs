@@ -19,6 +19,7 @@ pub mod section {
     pub const TIMESTAMPS: &str = "PROTOCOL.md §13 Timestamps";
     pub const DONE: &str = "PROTOCOL.md §14 FLAG_DONE";
     pub const VECTORS: &str = "PROTOCOL.md §17 Test vectors";
+    pub const REFERENCE: &str = "PROTOCOL.md §19 Reference packet";
 }
 
 /// A case's verdict.

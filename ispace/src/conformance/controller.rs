@@ -5,8 +5,10 @@ use super::case::{section as s, Report};
 use super::controller_cases as cases;
 use super::craft;
 use super::link::{ms, Link, Received, ANSWER_WAIT};
+use super::reference_cases;
 use common::geom::{Command, Pose};
 use common::path::Path;
+use common::scenario::MiddlewareKind;
 use common::wire::vectors::example_control;
 use common::wire::{self, ControlPacket, Header, Packet, ReferencePacket, SensorPacket};
 use std::time::Instant;
@@ -19,6 +21,8 @@ pub(super) struct Exchange {
     pub sent: SensorPacket,
     pub sent_at: Instant,
     pub answer: ControlPacket,
+    /// The whole answer when it was a reference packet (§19).
+    pub reference: Option<ReferencePacket>,
     pub answered_at: Instant,
 }
 
@@ -98,8 +102,9 @@ impl Plant {
         self.unanswered = 0;
         self.link.saw_round_trip(at - sent_at);
         // A reference packet (a controller running `stream`) answers like a control packet.
-        let answer = match self.link.open(&got) {
-            Ok(Packet::Control(c) | Packet::Reference(ReferencePacket { answer: c, .. })) => c,
+        let (answer, reference) = match self.link.open(&got) {
+            Ok(Packet::Control(c)) => (c, None),
+            Ok(Packet::Reference(r)) => (r.answer, Some(r)),
             Ok(Packet::Sensor(_)) => return Err("answered with a sensor packet".into()),
             Err(e) => {
                 return Err(format!(
@@ -114,6 +119,7 @@ impl Plant {
             sent: *p,
             sent_at,
             answer,
+            reference,
             answered_at: at,
         })
     }
@@ -185,8 +191,9 @@ pub(super) fn wall_ns() -> u64 {
         .map_or(1, |d| d.as_nanos() as u64)
 }
 
-/// Run every case against the controller behind `link`, on `path` with `goal_radius`.
-pub fn run(link: Link, path: &Path, goal_radius: f64) -> Report {
+/// Run every case against the controller behind `link`, on `path` with `goal_radius`;
+/// the reference cases (§19) apply when the scenario's middleware is `stream`.
+pub fn run(link: Link, path: &Path, goal_radius: f64, middleware: MiddlewareKind) -> Report {
     let mut r = Report::default();
     let mut p = Plant {
         link,
@@ -255,6 +262,15 @@ pub fn run(link: Link, path: &Path, goal_radius: f64) -> Report {
             }
         }
     });
+    if middleware == MiddlewareKind::Stream {
+        r.check("reference.plan", s::REFERENCE, reference_cases::plans(&ex));
+    } else {
+        r.not_applicable(
+            "reference.plan",
+            s::REFERENCE,
+            &format!("the scenario's middleware is {middleware}, not stream"),
+        );
+    }
     r.check("reply.seq", s::REPLY_SEQ, cases::reply_seqs(&ex));
     r.check("timestamps", s::TIMESTAMPS, cases::timestamps(&p.link, &ex));
 

@@ -17,6 +17,7 @@ mod craft;
 mod link;
 mod plant;
 mod plant_cases;
+mod reference_cases;
 
 use anyhow::Context;
 use clap::{Args, Subcommand};
@@ -84,7 +85,11 @@ pub fn main(cmd: ConformanceCmd) -> anyhow::Result<()> {
             let socket = UdpSocket::bind(bind).context("binding the tester's socket")?;
             let link = link::Link::new(socket, Some(target), resolved.key.clone());
             let goal = resolved.scenario.goal_radius;
-            (controller::run(link, &resolved.path, goal), a.common.json)
+            let middleware = resolved.scenario.controller.middleware;
+            (
+                controller::run(link, &resolved.path, goal, middleware),
+                a.common.json,
+            )
         }
         ConformanceCmd::Plant(a) => {
             let resolved = a.common.scenario.resolve_endpoint()?;
