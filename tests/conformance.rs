@@ -211,18 +211,23 @@ fn against_our_plant_and_broken_ones() {
     let keyed = ["--key-file", k.as_str()];
     let mut passed = BTreeSet::new();
     let mut caught = BTreeSet::new();
-    for extra in [&[][..], &keyed[..]] {
+    let stream = ["--middleware", "stream"];
+    for extra in [&[][..], &keyed[..], &stream[..]] {
         let run = test_plant(extra, |addr| {
             let to = addr.to_string();
             plant(&to, "127.0.0.1:0", &[&["--path", "turn90"], extra].concat())
         });
         run.print(&format!("our plant {extra:?}"));
-        let na: &[&str] = if extra.is_empty() {
-            &["auth.unauthenticated", "auth.bad_tag", "auth.replay"]
+        let mut na = Vec::new();
+        if extra != stream {
+            na.extend(["reference.applied", "reference.malformed"]);
+        }
+        if extra == keyed {
+            na.push("auth.sealed_without_key");
         } else {
-            &["auth.sealed_without_key"]
-        };
-        assert_passes(&run, na);
+            na.extend(["auth.unauthenticated", "auth.bad_tag", "auth.replay"]);
+        }
+        assert_passes(&run, &na);
         passed.extend(run.with("pass"));
     }
     let key = || Some(common::auth::Key::from_file_bytes(KEY.as_bytes()).unwrap());
@@ -238,10 +243,10 @@ fn against_our_plant_and_broken_ones() {
         "malformed.bad_length",
         "malformed.wrong_kind",
     ];
-    let broken: [(PlantFlaw, bool, Vec<&str>); 3] = [
+    let broken: [(PlantFlaw, &[&str], Vec<&str>); 4] = [
         (
             PlantFlaw::Naive,
-            false,
+            &[],
             [
                 &[
                     "stop_and_wait",
@@ -255,12 +260,19 @@ fn against_our_plant_and_broken_ones() {
         ),
         (
             PlantFlaw::Naive,
-            true,
+            &keyed,
             vec!["auth.unauthenticated", "auth.bad_tag", "auth.replay"],
+        ),
+        // It applies a reference packet's command for now, not its plan, and takes
+        // malformed ones.
+        (
+            PlantFlaw::Naive,
+            &stream,
+            vec!["reference.applied", "reference.malformed"],
         ),
         (
             PlantFlaw::Sloppy,
-            false,
+            &[],
             vec![
                 "session.start",
                 "resend",
@@ -270,12 +282,12 @@ fn against_our_plant_and_broken_ones() {
             ],
         ),
     ];
-    for (flaw, keyed_run, expected) in broken {
-        let extra = if keyed_run { &keyed[..] } else { &[] };
+    for (flaw, extra, expected) in broken {
+        let keyed_run = extra == keyed;
         let run = test_plant(extra, |addr| {
             BrokenPlant::start(flaw, addr, if keyed_run { key() } else { None })
         });
-        run.print(&format!("{flaw:?} keyed {keyed_run}"));
+        run.print(&format!("{flaw:?} {extra:?}"));
         assert_fails(&run, &expected);
         caught.extend(run.with("fail"));
     }

@@ -17,6 +17,7 @@ mod craft;
 mod link;
 mod plant;
 mod plant_cases;
+mod plant_reference;
 mod reference_cases;
 
 use anyhow::Context;
@@ -99,7 +100,8 @@ pub fn main(cmd: ConformanceCmd) -> anyhow::Result<()> {
             // The test harness (and a user's script) waits for this line to start the plant.
             eprintln!("listening on {}", socket.local_addr()?);
             let link = link::Link::new(socket, None, resolved.key.clone());
-            (plant::run(link), a.common.json)
+            let middleware = resolved.scenario.controller.middleware;
+            (plant::run(link, middleware), a.common.json)
         }
     };
     if json {

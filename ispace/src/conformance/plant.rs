@@ -10,7 +10,9 @@ use super::case::{section as s, Report};
 use super::craft;
 use super::link::{ms, Link};
 use super::plant_cases as cases;
+use super::plant_reference;
 use common::geom::Command;
+use common::scenario::MiddlewareKind;
 use common::wire::{ControlPacket, Header, Packet, SensorPacket};
 use std::time::{Duration, Instant};
 
@@ -28,7 +30,7 @@ pub(super) const DONE_SILENCE: Duration = Duration::from_millis(1500);
 /// Samples read while waiting for an answer to show as applied.
 const CROSSING: usize = 3;
 /// The speeds of every datagram the plant must refuse.
-const BAD: Command = Command {
+pub(super) const BAD: Command = Command {
     v: 0.0,
     omega: -0.77,
 };
@@ -174,8 +176,9 @@ pub(super) fn same(a: Command, b: Command) -> bool {
     (a.v - b.v).abs() < 1e-12 && (a.omega - b.omega).abs() < 1e-12
 }
 
-/// Run every case against the plant that sends to `link`.
-pub fn run(link: Link) -> Report {
+/// Run every case against the plant that sends to `link`; the reference cases (§19)
+/// apply when the scenario's middleware is `stream`.
+pub fn run(link: Link, middleware: MiddlewareKind) -> Report {
     let mut r = Report::default();
     let mut c = Controller {
         link,
@@ -355,6 +358,28 @@ pub fn run(link: Link) -> Report {
             s::AUTH,
             c.refused(&b, next_good()),
         );
+    }
+    if middleware == MiddlewareKind::Stream {
+        r.check(
+            "reference.applied",
+            s::REFERENCE,
+            plant_reference::applied(&mut c),
+        );
+        let refused = plant_reference::malformed(&mut c).and_then(|bad| {
+            let mut seen = Vec::new();
+            for (what, b) in bad {
+                let d = c
+                    .refused(&b, next_good())
+                    .map_err(|e| format!("{what}: {e}"))?;
+                seen.push(format!("{what}: {d}"));
+            }
+            Ok(seen.join("; "))
+        });
+        r.check("reference.malformed", s::REFERENCE, refused);
+    } else {
+        let why = format!("the scenario's middleware is {middleware}, not stream");
+        r.not_applicable("reference.applied", s::REFERENCE, &why);
+        r.not_applicable("reference.malformed", s::REFERENCE, &why);
     }
     r.check("header.seq", s::HEADER, cases::numbering(&c.log));
     r.check("done.stop", s::DONE, cases::done(&mut c));
