@@ -4,7 +4,7 @@
 
 use super::link::ms;
 use super::plant::{Controller, Sample, BAD, SAMPLE_WAIT};
-use common::auth;
+use common::auth::{self, Key};
 use common::geom::{Command, Pose};
 use common::wire::{self, Packet, Plan, ReferencePacket, ReferencePoint, MAX_REFERENCE_POINTS};
 
@@ -97,35 +97,82 @@ pub(super) fn applied(c: &mut Controller) -> Result<String, String> {
 }
 
 /// The malformed reference packets of §19.2, answering the outstanding sample with
-/// [`BAD`] as command and feed-forward: a `count` one above the points the length holds,
-/// a non-finite point, a zero spacing.
+/// [`BAD`] as command and feed-forward.
 pub(super) fn malformed(c: &mut Controller) -> Result<Vec<(&'static str, Vec<u8>)>, String> {
     let m = *c.log.last().ok_or("no sample")?;
     let good = plan_for(c, &m, BAD, BAD);
-    let mut count = Vec::new();
-    wire::encode(&Packet::Reference(good), &mut count);
-    let n = good.plan.len() as u16 + 1;
-    count[95..97].copy_from_slice(&n.to_le_bytes());
-    if let Some(k) = c.link.key() {
-        auth::seal(k, &mut count);
-    }
-    let mut nan = good;
-    nan.plan = Plan::new(0, SPACING_NS);
-    for (i, q) in good.plan.points().iter().enumerate() {
-        let mut q = *q;
-        if i == 1 {
-            q.x = f32::NAN;
+    Ok(broken_plans(&good, c.link.key()))
+}
+
+/// `good` broken three ways, sealed with `key` if any: a `count` one above the points the
+/// length holds, a non-finite point, a zero spacing.
+fn broken_plans(good: &ReferencePacket, key: Option<&Key>) -> Vec<(&'static str, Vec<u8>)> {
+    let wire_of = |p: &ReferencePacket, count: Option<u16>| {
+        let mut b = Vec::new();
+        wire::encode(&Packet::Reference(*p), &mut b);
+        if let Some(n) = count {
+            b[95..97].copy_from_slice(&n.to_le_bytes());
         }
-        nan.plan.push(q);
+        if let Some(k) = key {
+            auth::seal(k, &mut b);
+        }
+        b
+    };
+    let with = |spacing_ns: u32, nan_at: Option<usize>| {
+        let mut p = *good;
+        p.plan = Plan::new(good.plan.start_ns, spacing_ns);
+        for (i, q) in good.plan.points().iter().enumerate() {
+            let mut q = *q;
+            if Some(i) == nan_at {
+                q.x = f32::NAN;
+            }
+            p.plan.push(q);
+        }
+        p
+    };
+    vec![
+        (
+            "count vs length",
+            wire_of(good, Some(good.plan.len() as u16 + 1)),
+        ),
+        (
+            "a NaN point",
+            wire_of(&with(good.plan.spacing_ns, Some(1)), None),
+        ),
+        ("spacing 0", wire_of(&with(0, None), None)),
+    ]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use common::wire::vectors::example_control;
+    use common::wire::DecodeError;
+
+    #[test]
+    fn each_broken_plan_is_dropped_for_its_reason() {
+        let mut plan = Plan::new(0, SPACING_NS);
+        for _ in 0..3 {
+            plan.push(ReferencePoint::new(Pose::new(1.0, 2.0, 0.5), FEED_FORWARD));
+        }
+        let good = ReferencePacket {
+            answer: example_control(),
+            plan,
+        };
+        let mut b = Vec::new();
+        wire::encode(&Packet::Reference(good), &mut b);
+        assert_eq!(wire::decode(&b), Ok(Packet::Reference(good)));
+        let got: Vec<_> = broken_plans(&good, None)
+            .into_iter()
+            .map(|(what, b)| (what, wire::decode(&b).err()))
+            .collect();
+        assert_eq!(
+            got,
+            [
+                ("count vs length", Some(DecodeError::BadLength)),
+                ("a NaN point", Some(DecodeError::NonFinite)),
+                ("spacing 0", Some(DecodeError::OutOfRange)),
+            ]
+        );
     }
-    let mut zero = good;
-    zero.plan = Plan::new(0, 0);
-    for q in good.plan.points() {
-        zero.plan.push(*q);
-    }
-    Ok(vec![
-        ("count vs length", count),
-        ("a NaN point", c.link.wire(&Packet::Reference(nan))),
-        ("spacing 0", c.link.wire(&Packet::Reference(zero))),
-    ])
 }
