@@ -3,9 +3,9 @@
 
 use super::case::{section as s, Report};
 use super::controller_cases as cases;
+use super::controller_reference;
 use super::craft;
 use super::link::{ms, Link, Received, ANSWER_WAIT};
-use super::reference_cases;
 use common::geom::{Command, Pose};
 use common::path::Path;
 use common::scenario::MiddlewareKind;
@@ -263,7 +263,11 @@ pub fn run(link: Link, path: &Path, goal_radius: f64, middleware: MiddlewareKind
         }
     });
     if middleware == MiddlewareKind::Stream {
-        r.check("reference.plan", s::REFERENCE, reference_cases::plans(&ex));
+        r.check(
+            "reference.plan",
+            s::REFERENCE,
+            controller_reference::plans(&ex),
+        );
     } else {
         r.not_applicable(
             "reference.plan",

@@ -13,12 +13,12 @@
 mod case;
 mod controller;
 mod controller_cases;
+mod controller_reference;
 mod craft;
 mod link;
 mod plant;
 mod plant_cases;
 mod plant_reference;
-mod reference_cases;
 
 use anyhow::Context;
 use clap::{Args, Subcommand};
