@@ -18,9 +18,15 @@ fn u(s: &Value, k: &str) -> u64 {
 }
 
 /// What every recording holds: the summary section's counts are the messages read, each
-/// ros2msg, the scenario is in it, and the ground-truth poses are the CSV's rows, each
-/// equal to its row.
+/// ros2msg, the scenario is in it, and the ground-truth poses and twists are the CSV's
+/// rows, each equal to its row; the odometry is at every tenth row (the default layout).
 fn check_common(dir: &Path, s: &Value) -> Recording {
+    check_layout(dir, s, 1, 10)
+}
+
+/// [`check_common`] for a recording of the ground truth at every `every`-th row and its
+/// odometry at every `odom_every`-th (0: none).
+fn check_layout(dir: &Path, s: &Value, every: usize, odom_every: usize) -> Recording {
     let r = read(&dir.join("run.mcap")).unwrap();
     assert_eq!(r.profile, "ros2");
     let mut read_counts = std::collections::BTreeMap::new();
@@ -56,11 +62,36 @@ fn check_common(dir: &Path, s: &Value) -> Recording {
         .on("/plant_1/ground_truth/pose")
         .map(|m| recording::cdr::decode(&m.data).unwrap())
         .collect();
-    assert_eq!(poses.len(), rows.len());
-    assert_eq!(count(&r, "/tf"), rows.len() as u64);
+    let twists: Vec<recording::msgs::TwistStamped> = r
+        .on("/plant_1/ground_truth/twist")
+        .map(|m| recording::cdr::decode(&m.data).unwrap())
+        .collect();
+    let recorded = rows.len().div_ceil(every);
+    assert_eq!(poses.len(), recorded);
+    assert_eq!(twists.len(), recorded);
+    assert_eq!(count(&r, "/tf"), recorded as u64);
+    let odom = match odom_every {
+        0 => 0,
+        n => rows.len().div_ceil(n),
+    };
+    assert_eq!(count(&r, "/plant_1/ground_truth/odom"), odom as u64);
+    // The odometry's covariances are said once, in its channel's metadata.
+    if odom > 0 {
+        assert!(
+            r.channel_metadata["/plant_1/ground_truth/odom"]["covariance"].starts_with("zero"),
+            "{:?}",
+            r.channel_metadata
+        );
+    }
     assert_eq!(count(&r, "/plant_1/cost"), rows.len() as u64);
-    for k in [0, rows.len() / 2, rows.len() - 1] {
-        let (p, row) = (&poses[k].pose, &rows[k]);
+    for i in [0, recorded / 2, recorded - 1] {
+        let k = i * every;
+        let (p, row) = (&poses[i].pose, &rows[k]);
+        let w = &twists[i].twist;
+        assert!(
+            (w.linear.x - row[4]).abs() < 1e-6 && (w.angular.z - row[5]).abs() < 1e-6,
+            "row {k}: {w:?} vs {row:?}"
+        );
         assert!(
             (p.position.x - row[1]).abs() < 1e-6,
             "row {k}: {p:?} vs {row:?}"
@@ -132,6 +163,20 @@ fn check_python(dir: &Path, r: &Recording) {
         v["schemas"]["/plant_1/ground_truth/odom"],
         "nav_msgs/Odometry"
     );
+    assert!(
+        v["channel_metadata"]["/plant_1/ground_truth/odom"]["covariance"]
+            .as_str()
+            .is_some_and(|c| c.starts_with("zero")),
+        "{v}"
+    );
+    assert_eq!(
+        v["schemas"]["/plant_1/ground_truth/twist"],
+        "geometry_msgs/TwistStamped"
+    );
+    assert_eq!(
+        v["first"]["/plant_1/ground_truth/twist"]["frame"],
+        "plant_1/base_link"
+    );
     assert_eq!(v["first"]["/tf"]["child"], "plant_1/base_link");
     assert!(u(&v["first"]["/plant_1/path"], "poses") > 10, "{v}");
 }
@@ -175,6 +220,49 @@ fn a_virtual_time_run_records_every_channel_and_reads_back() {
     }
     assert!(count(&r, "/plant_1/network/applied_delay") >= packets.len() as u64);
     check_python(&dir, &r);
+}
+
+/// `--ground-truth-every` and `--odom-every` thin the ground truth out; the cost stays at
+/// every row, and the standard readers read the file.
+#[test]
+fn a_virtual_time_run_records_the_ground_truth_at_the_rate_asked() {
+    let dir = scratch("recording_sim_layout");
+    let s = ispace_sim(
+        &dir,
+        &[
+            "--path",
+            "turn90",
+            "--extra-delay",
+            "0.1",
+            "--loss",
+            "0.05",
+            "--seed",
+            "3",
+            "--ground-truth-every",
+            "4",
+            "--odom-every",
+            "0",
+        ],
+    );
+    let r = check_layout(&dir, &s, 4, 0);
+    let py = match python::python() {
+        Ok(p) => p,
+        Err(e) => return skip_or_fail(&format!("no Python venv: {e}")),
+    };
+    let out = Command::new(py)
+        .arg(python::scripts().join("read_mcap.py"))
+        .arg(dir.join("run.mcap"))
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "read_mcap.py: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let counts: std::collections::BTreeMap<String, u64> =
+        serde_json::from_value(v["counts"].clone()).unwrap();
+    assert_eq!(counts, r.summary_counts, "{v}");
 }
 
 #[test]

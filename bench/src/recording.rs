@@ -113,7 +113,7 @@ fn throughput(messages: usize) -> anyhow::Result<(f64, f64, u64)> {
         recording::Recorder::create(&dir.join("bench.mcap"), recording::TimeBase::VIRTUAL, None)?;
     for i in 0..messages {
         let kind = recording::Kind::GroundTruthPose;
-        rec.raw(kind, (i % 8) as u32, i as u64, i as u64, data.clone())?;
+        rec.raw(kind, (i % 8) as u32, i as u64, i as u64, &data)?;
     }
     rec.finish()?;
     let mcap_s = t.elapsed().as_secs_f64();

@@ -73,15 +73,13 @@ fn set_a(scenario: &Resolved) -> anyhow::Result<(f64, f64, Commands)> {
 
 /// The Set-A run as one `ispace sim` process (the default scenario), timed from spawn to
 /// exit, output files in `dir`: (simulated s, wall s).
-/// `outputs`: the `--outputs` list, `None` for the default (every output).
-fn process(dir: &std::path::Path, outputs: Option<&str>) -> anyhow::Result<(f64, f64)> {
+/// `args`: added to the command line (none: the default, every output).
+fn process(dir: &std::path::Path, args: &[&str]) -> anyhow::Result<(f64, f64)> {
     let out = dir.join("ispace-sim");
     let mut cmd = std::process::Command::new(util::bin("ispace"));
     cmd.args(["sim", "--quiet", "--seed", "1", "--out"])
-        .arg(&out);
-    if let Some(o) = outputs {
-        cmd.args(["--outputs", o]);
-    }
+        .arg(&out)
+        .args(args);
     cmd.env("RUST_LOG", "warn")
         .stdout(std::process::Stdio::null());
     let t0 = Instant::now();
@@ -143,18 +141,27 @@ pub fn run(repeats: usize, with_python: bool) -> anyhow::Result<Vec<Row>> {
     let mut proc_walls = Vec::new();
     // The same process writing summary.json alone, interleaved: what the outputs cost.
     let mut bare_walls = Vec::new();
+    // And with the odometry at every tick (`nav_msgs/Odometry`, two 36-double covariance
+    // arrays each): the recording's former layout of the ground truth, for its cost.
+    let mut odom_walls = Vec::new();
     let mut proc_sim_s = 0.0;
+    let (mut mcap_bytes, mut odom_bytes) = (0, 0);
+    let mcap = dir.join("ispace-sim").join("run.mcap");
     for _ in 0..repeats.max(1) {
-        let (s, w) = process(&dir, None)?;
+        let (s, w) = process(&dir, &[])?;
         proc_walls.push(w);
         proc_sim_s = s;
-        bare_walls.push(process(&dir, Some("summary"))?.1);
+        mcap_bytes = std::fs::metadata(&mcap).map_or(0, |m| m.len());
+        bare_walls.push(process(&dir, &["--outputs", "summary"])?.1);
+        odom_walls.push(process(&dir, &["--odom-every", "1"])?.1);
+        odom_bytes = std::fs::metadata(&mcap).map_or(0, |m| m.len());
     }
     if proc_sim_s != sim_s {
         bail!("ispace sim ran another run (J2 {proc_sim_s} s, in-process {sim_s} s)");
     }
     let proc_wall = util::quantile(&proc_walls, 0.5);
     let bare_wall = util::quantile(&bare_walls, 0.5);
+    let odom_wall = util::quantile(&odom_walls, 0.5);
     let proc_speed = proc_sim_s / proc_wall;
     rows.push(
         Row::new(
@@ -162,16 +169,20 @@ pub fn run(repeats: usize, with_python: bool) -> anyhow::Result<Vec<Row>> {
              included (same run)",
             ">= 1000x",
             format!(
-                "{proc_speed:.0}x ({:.2} ms, median of {})",
+                "{proc_speed:.0}x ({:.2} ms, median of {}; run.mcap {:.2} MB)",
                 proc_wall * 1e3,
-                proc_walls.len()
+                proc_walls.len(),
+                mcap_bytes as f64 * 1e-6
             ),
             format!(
                 "in-process loop {:.2} ms; the process with `--outputs summary` {:.2} ms \
-                 ({:.0}x)",
+                 ({:.0}x); with `--odom-every 1` {:.2} ms ({:.0}x, run.mcap {:.2} MB)",
                 wall * 1e3,
                 bare_wall * 1e3,
-                proc_sim_s / bare_wall
+                proc_sim_s / bare_wall,
+                odom_wall * 1e3,
+                proc_sim_s / odom_wall,
+                odom_bytes as f64 * 1e-6
             ),
         )
         .ratio(proc_speed)

@@ -46,8 +46,8 @@ pub fn push_fixed6(out: &mut String, x: f64) {
             break;
         }
     }
-    // Only ASCII digits and a point were written.
-    out.extend(buf[at..].iter().map(|&b| b as char));
+    // Only ASCII digits and a point were written: always UTF-8.
+    out.push_str(std::str::from_utf8(&buf[at..]).unwrap_or_default());
 }
 
 /// `x` as [`push_fixed6`] writes it, read back: the nearest float to its six-decimal text

@@ -40,6 +40,16 @@ pub struct RunOptions {
     /// `ispace run` writes them all.
     #[arg(long, value_enum, value_delimiter = ',', default_values_t = Output::ALL)]
     pub outputs: Vec<Output>,
+    /// `ispace sim`: record the ground truth's pose, twist and TF at every N-th sampling
+    /// tick of run.mcap (1: every tick, one per row of trajectory.csv; the cost is at every
+    /// tick whatever N). `ispace run` records every tick.
+    #[arg(long, value_name = "N", default_value_t = recording::recorder::Layout::DEFAULT.ground_truth_every,
+          value_parser = clap::value_parser!(u32).range(1..))]
+    pub ground_truth_every: u32,
+    /// `ispace sim`: record `nav_msgs/Odometry` at every N-th sampling tick of run.mcap
+    /// (0: none). `ispace run` records it at the default.
+    #[arg(long, value_name = "N", default_value_t = recording::recorder::Layout::DEFAULT.odom_every)]
+    pub odom_every: u32,
 }
 
 /// An output file of a run ([`RunOptions::outputs`]).
@@ -72,6 +82,14 @@ impl RunOptions {
     /// Whether `o` is to be written.
     pub fn writes(&self, o: Output) -> bool {
         self.outputs.contains(&o)
+    }
+
+    /// The recording's layout of the ground truth.
+    pub fn layout(&self) -> recording::recorder::Layout {
+        recording::recorder::Layout {
+            ground_truth_every: self.ground_truth_every,
+            odom_every: self.odom_every,
+        }
     }
 
     /// `--out`, or `out/<rtt>-<middleware>[-plus<extra>]<suffix>`.
@@ -122,6 +140,12 @@ pub fn main(args: RunOptions) -> anyhow::Result<()> {
         return Err(config_err(
             "--outputs",
             "ispace sim only (ispace run writes every output)",
+        ));
+    }
+    if args.layout() != recording::recorder::Layout::DEFAULT {
+        return Err(config_err(
+            "--ground-truth-every/--odom-every",
+            "ispace sim only (ispace run's plant records the default layout)",
         ));
     }
     // Validate everything and read every file before starting anything.

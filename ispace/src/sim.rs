@@ -130,6 +130,7 @@ pub fn main(args: RunOptions) -> anyhow::Result<()> {
     let (outcome, recorded) = match args.writes(Output::Mcap) {
         true => {
             let mut rec = crate::record::start(&mcap, &resolved, TimeBase::VIRTUAL)?;
+            rec.set_layout(args.layout());
             let plant_id = resolved.plant_config().plant_id;
             let mut obs = SimRecorder::new(&mut rec, plant_id, &mut on_row);
             let outcome = simulate_observed(&resolved, &mut obs)?;

@@ -16,6 +16,14 @@ pub fn encode<T: serde::Serialize>(msg: &T) -> Result<Vec<u8>, RecordError> {
     Ok(buf)
 }
 
+/// `msg` as a ROS 2 CDR payload in `buf` (cleared first; its capacity kept).
+pub fn encode_into<T: serde::Serialize>(buf: &mut Vec<u8>, msg: &T) -> Result<(), RecordError> {
+    buf.clear();
+    buf.extend_from_slice(&CDR_LE);
+    cdr_encoding::to_writer::<T, LittleEndian, _>(&mut *buf, msg)
+        .map_err(|e| RecordError::Encode(e.to_string()))
+}
+
 /// Decode a ROS 2 CDR payload (little-endian).
 pub fn decode<T: serde::de::DeserializeOwned>(data: &[u8]) -> Result<T, RecordError> {
     match data {

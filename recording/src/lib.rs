@@ -24,7 +24,7 @@ pub mod sink;
 mod staged;
 pub mod topics;
 
-pub use recorder::{CostSoFar, RecordSummary, Recorder, TimeBase};
+pub use recorder::{CostSoFar, Layout, RecordSummary, Recorder, TimeBase};
 pub use topics::Kind;
 
 /// Why a recording failed.

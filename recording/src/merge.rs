@@ -147,7 +147,7 @@ fn merge_impl(inputs: &[&Path], out: &Path, delays: &[DelayRecord]) -> Result<Me
         rec.scenario(&s)?;
     }
     for (log, publish, kind, id, data) in out_msgs {
-        rec.raw(kind, id, log, publish, data)?;
+        rec.raw(kind, id, log, publish, &data)?;
     }
     merged.summary = rec.finish()?;
     Ok(merged)

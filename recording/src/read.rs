@@ -29,6 +29,8 @@ pub struct Recording {
     pub metadata: BTreeMap<String, BTreeMap<String, String>>,
     /// Attachments by name.
     pub attachments: BTreeMap<String, Vec<u8>>,
+    /// The metadata of each channel that has some, by topic.
+    pub channel_metadata: BTreeMap<String, BTreeMap<String, String>>,
     pub profile: String,
 }
 
@@ -50,6 +52,10 @@ pub fn read_bytes(bytes: &[u8]) -> Result<Recording, RecordError> {
     let mut rec = Recording::default();
     for m in mcap::MessageStream::new(bytes)? {
         let m = m?;
+        if !m.channel.metadata.is_empty() && !rec.channel_metadata.contains_key(&m.channel.topic) {
+            rec.channel_metadata
+                .insert(m.channel.topic.clone(), m.channel.metadata.clone());
+        }
         rec.messages.push(Message {
             topic: m.channel.topic.clone(),
             kind: Kind::parse(&m.channel.topic),

@@ -60,6 +60,40 @@ pub struct CostSoFar {
     pub j: f64,
 }
 
+/// What a recording holds of each plant's ground truth, by row of its trajectory (one per
+/// sampling tick, as `trajectory.csv`): the pose, the twist and the TF every
+/// `ground_truth_every`-th row (1: every row), `nav_msgs/Odometry` every `odom_every`-th
+/// row (0: none). Row 0 is always recorded; the cost is recorded at every row.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Layout {
+    pub ground_truth_every: u32,
+    pub odom_every: u32,
+}
+
+impl Layout {
+    /// The default: the ground truth at every tick, its odometry at every tenth.
+    pub const DEFAULT: Layout = Layout {
+        ground_truth_every: 1,
+        odom_every: 10,
+    };
+
+    fn holds(every: u32, row: u64) -> bool {
+        every != 0 && row.is_multiple_of(u64::from(every))
+    }
+}
+
+impl Default for Layout {
+    fn default() -> Self {
+        Self::DEFAULT
+    }
+}
+
+/// The metadata of the odometry channel: its covariances, once for the file.
+pub const ODOM_COVARIANCE: (&str, &str) = (
+    "covariance",
+    "zero: the pose and twist covariances of every message are 0 (ground truth, not an estimate)",
+);
+
 /// Messages written per topic, and the file's size.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct RecordSummary {
@@ -84,7 +118,12 @@ pub struct Recorder {
     base: TimeBase,
     key: Option<Arc<Key>>,
     schemas: HashMap<&'static str, u16>,
-    channels: HashMap<(Kind, u32), Chan>,
+    channels: BTreeMap<(Kind, u32), Chan>,
+    /// Rows recorded so far and the body frame, per plant.
+    plants: BTreeMap<u32, (u64, String)>,
+    layout: Layout,
+    /// The message being encoded (its capacity kept from message to message).
+    scratch: Vec<u8>,
     undecodable: u64,
 }
 
@@ -159,9 +198,17 @@ impl Recorder {
             base,
             key,
             schemas: HashMap::new(),
-            channels: HashMap::new(),
+            channels: BTreeMap::new(),
+            plants: BTreeMap::new(),
+            layout: Layout::DEFAULT,
+            scratch: Vec::with_capacity(1024),
             undecodable: 0,
         })
+    }
+
+    /// Record the ground truth as `layout` says (before the first row).
+    pub fn set_layout(&mut self, layout: Layout) {
+        self.layout = layout;
     }
 
     pub fn time_base(&self) -> TimeBase {
@@ -185,8 +232,14 @@ impl Recorder {
             };
             let id =
                 u16::try_from(self.channels.len() + 1).map_err(|_| RecordError::TooManyChannels)?;
+            let metadata = match kind {
+                Kind::GroundTruthOdom => {
+                    BTreeMap::from([(ODOM_COVARIANCE.0.into(), ODOM_COVARIANCE.1.into())])
+                }
+                _ => BTreeMap::new(),
+            };
             if let Some(sink) = self.sink.as_mut() {
-                sink.channel(id, schema, kind.name(plant_id))?;
+                sink.channel(id, schema, kind.name(plant_id), metadata)?;
             }
             if let Some(live) = self.live.as_mut() {
                 let name = kind.name(plant_id);
@@ -214,14 +267,14 @@ impl Recorder {
         plant_id: u32,
         log_ns: u64,
         publish_ns: u64,
-        data: Vec<u8>,
+        data: &[u8],
     ) -> Result<(), RecordError> {
         let c = self.channel(kind, plant_id)?;
         c.sequence = c.sequence.wrapping_add(1);
         c.count += 1;
         let (id, seq) = (c.id, c.sequence);
         if let Some(live) = &self.live {
-            live.log(id, log_ns, &data);
+            live.log(id, log_ns, data);
         }
         match self.sink.as_mut() {
             Some(sink) => sink.message(id, seq, log_ns, publish_ns, data),
@@ -237,7 +290,11 @@ impl Recorder {
         publish_ns: u64,
         msg: &T,
     ) -> Result<(), RecordError> {
-        self.raw(kind, plant_id, log_ns, publish_ns, cdr::encode(msg)?)
+        let mut buf = std::mem::take(&mut self.scratch);
+        let r = cdr::encode_into(&mut buf, msg)
+            .and_then(|()| self.raw(kind, plant_id, log_ns, publish_ns, &buf));
+        self.scratch = buf;
+        r
     }
 
     fn header(ns: u64, frame: &str) -> Header {
@@ -293,8 +350,8 @@ impl Recorder {
         self.put(Kind::Path, plant_id, ns, ns, &msg)
     }
 
-    /// A ground-truth row of `plant_id` with the cost so far: its pose, odometry, TF and
-    /// cost.
+    /// A ground-truth row of `plant_id` with the cost so far: its pose, twist, TF and
+    /// odometry as the [`Layout`] says, and its cost.
     pub fn row(
         &mut self,
         plant_id: u32,
@@ -302,38 +359,61 @@ impl Recorder {
         cost: CostSoFar,
     ) -> Result<(), RecordError> {
         let ns = self.base.ns(row.t);
+        let (k, frame) = {
+            let (k, frame) = self
+                .plants
+                .entry(plant_id)
+                .or_insert_with(|| (0, base_link(plant_id)));
+            *k += 1;
+            (*k - 1, frame.clone())
+        };
         let pose = msgs::Pose::planar(row.pose);
-        self.put(
-            Kind::GroundTruthPose,
-            plant_id,
-            ns,
-            ns,
-            &PoseStamped {
+        let twist = msgs::Twist::unicycle(row.vel);
+        if Layout::holds(self.layout.ground_truth_every, k) {
+            self.put(
+                Kind::GroundTruthPose,
+                plant_id,
+                ns,
+                ns,
+                &PoseStamped {
+                    header: Self::header(ns, MAP),
+                    pose,
+                },
+            )?;
+            self.put(
+                Kind::GroundTruthTwist,
+                plant_id,
+                ns,
+                ns,
+                &msgs::TwistStamped {
+                    header: Self::header(ns, &frame),
+                    twist,
+                },
+            )?;
+            let tf = msgs::TfMessage {
+                transforms: vec![msgs::TransformStamped {
+                    header: Self::header(ns, MAP),
+                    child_frame_id: frame.clone(),
+                    transform: msgs::Transform::of_pose(pose),
+                }],
+            };
+            self.put(Kind::Tf, plant_id, ns, ns, &tf)?;
+        }
+        if Layout::holds(self.layout.odom_every, k) {
+            let odom = msgs::Odometry {
                 header: Self::header(ns, MAP),
-                pose,
-            },
-        )?;
-        let odom = msgs::Odometry {
-            header: Self::header(ns, MAP),
-            child_frame_id: base_link(plant_id),
-            pose: msgs::PoseWithCovariance {
-                pose,
-                ..Default::default()
-            },
-            twist: msgs::TwistWithCovariance {
-                twist: msgs::Twist::unicycle(row.vel),
-                ..Default::default()
-            },
-        };
-        self.put(Kind::GroundTruthOdom, plant_id, ns, ns, &odom)?;
-        let tf = msgs::TfMessage {
-            transforms: vec![msgs::TransformStamped {
-                header: Self::header(ns, MAP),
-                child_frame_id: base_link(plant_id),
-                transform: msgs::Transform::of_pose(pose),
-            }],
-        };
-        self.put(Kind::Tf, plant_id, ns, ns, &tf)?;
+                child_frame_id: frame,
+                pose: msgs::PoseWithCovariance {
+                    pose,
+                    ..Default::default()
+                },
+                twist: msgs::TwistWithCovariance {
+                    twist,
+                    ..Default::default()
+                },
+            };
+            self.put(Kind::GroundTruthOdom, plant_id, ns, ns, &odom)?;
+        }
         let c = msgs::Cost {
             plant_id,
             dist: row.dist,

@@ -194,10 +194,10 @@ mod tests {
         let mut sink = McapSink::create(&path).unwrap();
         sink.schema(1, "std_msgs/String", "string data".into())
             .unwrap();
-        sink.channel(1, 1, "/a".into()).unwrap();
+        sink.channel(1, 1, "/a".into(), Default::default()).unwrap();
         let n = 2000u32;
         for i in 0..n {
-            sink.message(1, i, i as u64, i as u64, vec![i as u8; 300])
+            sink.message(1, i, i as u64, i as u64, &[i as u8; 300])
                 .unwrap();
         }
         sink.finish().unwrap();

@@ -27,8 +27,10 @@ const BATCH: usize = 256;
 /// The `profile` of the files: read as a rosbag2 recording.
 pub const PROFILE: &str = "ros2";
 
-/// Bytes of messages after which a chunk is closed and committed.
-pub const CHUNK: u64 = 256 << 10;
+/// Bytes of messages after which a chunk is closed and committed (a chunk is closed by its
+/// age long before this in a process that records as it runs; a virtual-time run writes a
+/// few chunks of this size).
+pub const CHUNK: u64 = 1 << 20;
 
 /// Age after which a chunk is closed and committed.
 pub const CHUNK_AGE: Duration = Duration::from_millis(250);
@@ -46,13 +48,16 @@ enum Op {
         id: u16,
         schema: u16,
         topic: String,
+        metadata: BTreeMap<String, String>,
     },
+    /// A message whose bytes are `len` bytes of the batch's [`Queue::bytes`] from `start`.
     Message {
         channel: u16,
         sequence: u32,
         log_time: u64,
         publish_time: u64,
-        data: Vec<u8>,
+        start: usize,
+        len: usize,
     },
     Metadata {
         name: String,
@@ -77,6 +82,9 @@ pub struct Written {
 #[derive(Default)]
 struct Queue {
     ops: Vec<Op>,
+    /// The bytes of the queued messages, one after the other (one buffer per batch, not
+    /// one allocation per message).
+    bytes: Vec<u8>,
     /// No more records will come.
     closed: bool,
     /// The writer thread has ended (finished or failed): nothing more is taken.
@@ -97,9 +105,10 @@ impl Shared {
         self.queue.lock().unwrap_or_else(|p| p.into_inner())
     }
 
-    /// What is queued, once a batch is there, the queue is closed, or `TICK` has passed;
-    /// and whether the queue is closed.
-    fn take(&self) -> (Vec<Op>, bool) {
+    /// What is queued, once a batch is there, the queue is closed, or `TICK` has passed,
+    /// swapped into `ops` and `bytes` (emptied first: the two pairs of buffers take turns,
+    /// so neither is allocated again once grown); whether the queue is closed.
+    fn take(&self, ops: &mut Vec<Op>, bytes: &mut Vec<u8>) -> bool {
         let mut q = self.lock();
         if q.ops.len() < BATCH && !q.closed {
             q = self
@@ -108,13 +117,14 @@ impl Shared {
                 .unwrap_or_else(|p| p.into_inner())
                 .0;
         }
-        // The next batch starts with room for as many: no regrowth per record.
-        let room = q.ops.len().max(BATCH);
-        let ops = std::mem::replace(&mut q.ops, Vec::with_capacity(room));
+        ops.clear();
+        bytes.clear();
+        std::mem::swap(&mut q.ops, ops);
+        std::mem::swap(&mut q.bytes, bytes);
         let closed = q.closed;
         drop(q);
         self.room.notify_all();
-        (ops, closed)
+        closed
     }
 }
 
@@ -156,7 +166,10 @@ impl McapSink {
             .library(concat!("ispace recording ", env!("CARGO_PKG_VERSION")))
             .compression(None)
             // Chunks are closed here, by size and by age, not by the writer.
-            .chunk_size(None);
+            .chunk_size(None)
+            // Each chunk is built in memory and handed over in one write, not record by
+            // record (the file's bytes are staged in memory anyway).
+            .disable_seeking(true);
         let mut w = opts.create(staged.clone())?;
         let io = |e| RecordError::Io(shown.clone(), e);
         staged.lock().commit(true).map_err(io)?;
@@ -173,35 +186,43 @@ impl McapSink {
                 let mut bytes = 0u64;
                 // Records outside any chunk (metadata, attachments) not yet committed.
                 let mut loose = false;
+                let (mut ops, mut data) = (Vec::with_capacity(BATCH), Vec::new());
                 loop {
-                    let (ops, closed) = gone.0.take();
-                    for op in ops {
+                    let closed = gone.0.take(&mut ops, &mut data);
+                    for op in ops.drain(..) {
                         match op {
                             Op::Schema { id, name, data } => {
                                 open.get_or_insert_with(Instant::now);
                                 w.add_schema_with_id(id, &name, "ros2msg", data.as_bytes())?;
                             }
-                            Op::Channel { id, schema, topic } => {
+                            Op::Channel {
+                                id,
+                                schema,
+                                topic,
+                                metadata,
+                            } => {
                                 open.get_or_insert_with(Instant::now);
-                                w.add_channel_with_id(id, schema, &topic, "cdr", &BTreeMap::new())?;
+                                w.add_channel_with_id(id, schema, &topic, "cdr", &metadata)?;
                             }
                             Op::Message {
                                 channel,
                                 sequence,
                                 log_time,
                                 publish_time,
-                                data,
+                                start,
+                                len,
                             } => {
                                 open.get_or_insert_with(Instant::now);
+                                let data = &data[start..start + len];
                                 let header = mcap::records::MessageHeader {
                                     channel_id: channel,
                                     sequence,
                                     log_time,
                                     publish_time,
                                 };
-                                w.write_to_known_channel(&header, &data)?;
+                                w.write_to_known_channel(&header, data)?;
                                 n += 1;
-                                bytes += data.len() as u64;
+                                bytes += len as u64;
                             }
                             Op::Metadata { name, map } => {
                                 loose = true;
@@ -258,6 +279,15 @@ impl McapSink {
     }
 
     fn send(&mut self, op: Op) -> Result<(), RecordError> {
+        self.send_with(&[], |_| op)
+    }
+
+    /// Queue the op `make` gives for where `data` is put in the batch's bytes.
+    fn send_with(
+        &mut self,
+        data: &[u8],
+        make: impl FnOnce(usize) -> Op,
+    ) -> Result<(), RecordError> {
         let mut q = self.shared.lock();
         while q.ops.len() >= QUEUE && !q.gone {
             q = self.shared.room.wait(q).unwrap_or_else(|p| p.into_inner());
@@ -265,6 +295,9 @@ impl McapSink {
         if q.gone || q.closed {
             return Err(RecordError::Closed);
         }
+        let start = q.bytes.len();
+        q.bytes.extend_from_slice(data);
+        let op = make(start);
         q.ops.push(op);
         if q.ops.len() == BATCH {
             self.shared.more.notify_one();
@@ -289,8 +322,19 @@ impl McapSink {
         })
     }
 
-    pub fn channel(&mut self, id: u16, schema: u16, topic: String) -> Result<(), RecordError> {
-        self.send(Op::Channel { id, schema, topic })
+    pub fn channel(
+        &mut self,
+        id: u16,
+        schema: u16,
+        topic: String,
+        metadata: BTreeMap<String, String>,
+    ) -> Result<(), RecordError> {
+        self.send(Op::Channel {
+            id,
+            schema,
+            topic,
+            metadata,
+        })
     }
 
     pub fn message(
@@ -299,14 +343,15 @@ impl McapSink {
         sequence: u32,
         log_time: u64,
         publish_time: u64,
-        data: Vec<u8>,
+        data: &[u8],
     ) -> Result<(), RecordError> {
-        self.send(Op::Message {
+        self.send_with(data, |start| Op::Message {
             channel,
             sequence,
             log_time,
             publish_time,
-            data,
+            start,
+            len: data.len(),
         })
     }
 
@@ -402,11 +447,11 @@ mod tests {
         assert!(messages_on_disk(&path).is_empty(), "a new file is valid");
         sink.schema(1, "std_msgs/String", "string data".into())
             .unwrap();
-        sink.channel(1, 1, "/a".into()).unwrap();
+        sink.channel(1, 1, "/a".into(), BTreeMap::new()).unwrap();
         // More than a chunk's worth: at least one chunk is closed by size.
         let n = (CHUNK / 1000 + 10) as u32;
         for i in 0..n {
-            sink.message(1, i, i as u64, i as u64, vec![0u8; 1000])
+            sink.message(1, i, i as u64, i as u64, &[0u8; 1000])
                 .unwrap();
         }
         let by_size = (CHUNK / 1000) as usize;

@@ -7,6 +7,7 @@
 pub enum Kind {
     GroundTruthPose,
     GroundTruthOdom,
+    GroundTruthTwist,
     Tf,
     MeasuredPose,
     Path,
@@ -40,7 +41,13 @@ pub const TOPICS: &[Topic] = &[
         kind: Kind::GroundTruthOdom,
         suffix: "ground_truth/odom",
         schema: "nav_msgs/Odometry",
-        about: "the same pose with the body velocity (m/s, rad/s), child frame `plant_<id>/base_link`",
+        about: "the same pose with the body velocity (m/s, rad/s), child frame `plant_<id>/base_link`, every tenth tick by default (covariances zero, said once in the channel's metadata)",
+    },
+    Topic {
+        kind: Kind::GroundTruthTwist,
+        suffix: "ground_truth/twist",
+        schema: "geometry_msgs/TwistStamped",
+        about: "the robot's true body velocity at every sampling tick (m/s, rad/s), frame `plant_<id>/base_link`",
     },
     Topic {
         kind: Kind::Tf,

@@ -1,6 +1,6 @@
 """Read a recording with the Python `mcap` and `mcap-ros2-support` packages and decode
 every message of every ros2msg channel. Prints one JSON object: messages decoded per
-topic, schema per topic, the profile, and a few decoded fields for the caller to check.
+topic, schema per topic, channel metadata, the profile, and a few decoded fields for the caller to check.
 
 Usage: python read_mcap.py FILE
 """
@@ -15,6 +15,7 @@ from mcap_ros2.decoder import DecoderFactory
 def main(path):
     counts = {}
     schemas = {}
+    channel_metadata = {}
     first = {}
     last_log = {}
     monotonic = True
@@ -27,6 +28,8 @@ def main(path):
             t = channel.topic
             counts[t] = counts.get(t, 0) + 1
             schemas[t] = schema.name
+            if channel.metadata:
+                channel_metadata[t] = dict(channel.metadata)
             if last_log.get(t, 0) > message.log_time:
                 monotonic = False
             last_log[t] = message.log_time
@@ -37,6 +40,7 @@ def main(path):
         "profile": profile,
         "counts": counts,
         "schemas": schemas,
+        "channel_metadata": channel_metadata,
         "first": first,
         "monotonic_per_topic": monotonic,
         "scenario_in_metadata": "toml" in metadata.get("scenario", {}),
@@ -49,6 +53,8 @@ def describe(name, m):
         p = m.pose.position
         return {"x": p.x, "y": p.y, "frame": m.header.frame_id,
                 "stamp": m.header.stamp.sec + m.header.stamp.nanosec * 1e-9}
+    if name == "geometry_msgs/TwistStamped":
+        return {"frame": m.header.frame_id, "v": m.twist.linear.x}
     if name == "nav_msgs/Path":
         return {"poses": len(m.poses)}
     if name == "nav_msgs/Odometry":
