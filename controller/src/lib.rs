@@ -6,7 +6,9 @@
 //! `recvmmsg(MSG_WAITFORONE)` ([`shell::mmsg::RecvBatch::recv_wait`]), so an arriving
 //! datagram wakes it directly, with no `epoll` round and no async runtime between the
 //! kernel and the core; it takes up to [`BATCH`] queued datagrams per call and hands them
-//! to the core in order; replies go out with one `sendmmsg` per [`SEND_EVERY`] datagrams
+//! to the core in order, and for [`POLL_WINDOW`] after a batch it polls the socket
+//! (`MSG_DONTWAIT`) instead of sleeping, so the next datagram of a busy fleet is taken
+//! without a wake-up; replies go out with one `sendmmsg` per [`SEND_EVERY`] datagrams
 //! (one: each reply at once). Asked to ([`ServeOptions::realtime`], `--realtime`), the
 //! thread runs `SCHED_FIFO` ([`shell::sched::CONTROLLER_PRIORITY`]), so a datagram's
 //! wake-up does not wait for an ordinary process's time slice. The async caller only waits
@@ -112,6 +114,10 @@ pub const BATCH: usize = 32;
 /// 20-50 us to ~1 ms (a host stall during a group delays all of it) for no gain
 /// in throughput; the receive side's batching is what helps (no loss at N = 4000).
 pub const SEND_EVERY: usize = 1;
+
+/// After a batch, the thread polls the socket without sleeping for this long before it
+/// waits in the kernel again: a datagram arriving within it is taken without a wake-up.
+pub const POLL_WINDOW: Duration = Duration::from_micros(20);
 
 /// Longest sleep in the kernel before the thread looks at shutdown and the core's timers
 /// (session eviction, whose deadlines are seconds away) again.
@@ -233,8 +239,15 @@ fn serve(
             tracing::warn!("controller: {line}");
         }
     };
+    // Until when the socket is polled rather than waited on (a batch came just before).
+    let mut poll_until: Option<Instant> = None;
     while !stop.load(Ordering::Relaxed) {
-        let n = match rx.recv_wait(fd) {
+        let polling = poll_until.is_some_and(|t| Instant::now() < t);
+        let got = match polling {
+            true => rx.recv(fd),
+            false => rx.recv_wait(fd),
+        };
+        let n = match got {
             Ok(n) => n,
             Err(e) => {
                 if !matches!(
@@ -251,6 +264,7 @@ fn serve(
         };
         if n > 0 {
             traffic.fetch_add(n as u64, Ordering::Relaxed);
+            poll_until = Some(Instant::now() + POLL_WINDOW);
         }
         // The batch's receipt on both clocks: each sample's arrival (`ctrl_recv_ns`) is its
         // kernel stamp on the controller's clock.
