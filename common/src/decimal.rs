@@ -2,8 +2,6 @@
 //! without its exact big-number arithmetic in the common case: the trajectory CSV writes
 //! ten such numbers per sampling tick.
 
-use std::fmt::Write as _;
-
 /// Largest magnitude taken by the fast path: `x * 1e6` then stays below 2^40, so its
 /// rounding error (under 2^-13) cannot move it across a half.
 const FAST_MAX: f64 = 1e6;
@@ -15,39 +13,75 @@ const TIE_MARGIN: f64 = 1e-3;
 /// Append `x` with six decimals, byte for byte as `{:.6}` writes it (round half to even on
 /// the exact binary value; `-0.000000` for a negative that rounds to zero; `NaN`, `inf`).
 pub fn push_fixed6(out: &mut String, x: f64) {
+    let mut b = Vec::with_capacity(24);
+    push_fixed6_bytes(&mut b, x);
+    // Only the formatter's text or ASCII digits, a sign and a point: always UTF-8.
+    out.push_str(std::str::from_utf8(&b).unwrap_or_default());
+}
+
+/// Two decimal digits of every number below 100.
+const PAIRS: [u8; 200] = {
+    let mut t = [0u8; 200];
+    let mut i = 0;
+    while i < 100 {
+        t[2 * i] = b'0' + (i / 10) as u8;
+        t[2 * i + 1] = b'0' + (i % 10) as u8;
+        i += 1;
+    }
+    t
+};
+
+/// [`push_fixed6`] into bytes (UTF-8 text), for a caller that builds a line of them.
+pub fn push_fixed6_bytes(out: &mut Vec<u8>, x: f64) {
     let a = x.abs();
     if a.is_nan() || a >= FAST_MAX {
-        let _ = write!(out, "{x:.6}");
+        let _ = std::io::Write::write_fmt(out, format_args!("{x:.6}"));
         return;
     }
     let scaled = a * 1e6;
     let frac = scaled - scaled.floor();
     if (frac - 0.5).abs() < TIE_MARGIN {
-        let _ = write!(out, "{x:.6}");
+        let _ = std::io::Write::write_fmt(out, format_args!("{x:.6}"));
         return;
     }
     let n = scaled.round() as u64;
     if x.is_sign_negative() {
-        out.push('-');
+        out.push(b'-');
     }
-    // At most 12 integer digits (`FAST_MAX` rounded up), a point, six decimals.
-    let mut buf = [b'0'; 20];
+    // At most 7 integer digits (`FAST_MAX` rounded up), a point, six decimals; two digits
+    // at a time from the right.
+    let mut buf = [b'0'; 24];
     let mut at = buf.len();
-    let mut rest = n;
-    for k in 0.. {
-        if k == 6 {
-            at -= 1;
-            buf[at] = b'.';
+    let mut two = |at: &mut usize, d: u64| {
+        *at -= 2;
+        let d = d as usize * 2;
+        buf[*at..*at + 2].copy_from_slice(&PAIRS[d..d + 2]);
+    };
+    let mut f = n % 1_000_000;
+    for _ in 0..3 {
+        two(&mut at, f % 100);
+        f /= 100;
+    }
+    let mut i = n / 1_000_000;
+    let mut int = [0u8; 8];
+    let mut k = int.len();
+    loop {
+        if i < 10 {
+            k -= 1;
+            int[k] = b'0' + i as u8;
+            break;
         }
-        at -= 1;
-        buf[at] = b'0' + (rest % 10) as u8;
-        rest /= 10;
-        if rest == 0 && k >= 6 {
+        k -= 2;
+        let d = (i % 100) as usize * 2;
+        int[k..k + 2].copy_from_slice(&PAIRS[d..d + 2]);
+        i /= 100;
+        if i == 0 {
             break;
         }
     }
-    // Only ASCII digits and a point were written: always UTF-8.
-    out.push_str(std::str::from_utf8(&buf[at..]).unwrap_or_default());
+    out.extend_from_slice(&int[k..]);
+    out.push(b'.');
+    out.extend_from_slice(&buf[at..]);
 }
 
 /// `x` as [`push_fixed6`] writes it, read back: the nearest float to its six-decimal text

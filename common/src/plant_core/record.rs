@@ -28,7 +28,7 @@ impl TrajectoryRow {
 
     /// The row as CSV (no newline): every field with six decimals (`{:.6}`).
     pub fn to_csv(&self) -> String {
-        let mut s = String::with_capacity(128);
+        let mut s = Vec::with_capacity(128);
         let fields = [
             self.t,
             self.pose.x,
@@ -43,11 +43,12 @@ impl TrajectoryRow {
         ];
         for (i, x) in fields.into_iter().enumerate() {
             if i > 0 {
-                s.push(',');
+                s.push(b',');
             }
-            crate::decimal::push_fixed6(&mut s, x);
+            crate::decimal::push_fixed6_bytes(&mut s, x);
         }
-        s
+        // The formatter's text, digits, signs, points and commas: always UTF-8.
+        String::from_utf8(s).unwrap_or_default()
     }
 }
 
