@@ -4,8 +4,10 @@
 //!
 //! * keyed: the plant's latest sealed sample, captured by a relay, replayed from 256
 //!   loopback addresses (127.0.1.x), 20 copies per sample;
-//! * unkeyed, `--middleware stream`: 150 samples/s reporting an RTT of 3,600 s;
-//! * unkeyed: 10,000 plant ids from one address, then 20 new ids per millisecond;
+//! * unkeyed, `--middleware stream`: 150 samples/s reporting an RTT of 3,600 s, against the
+//!   default controller and against one whose handling budget the attack exceeds;
+//! * unkeyed: 10,000 plant ids from one address (another IP than the plant's), then 20
+//!   new ids per millisecond;
 //! * through netem-proxy (`--rtt const:0.2`): 1,024 sources of one 7-byte datagram each
 //!   (the flow table's size) before the plant starts; one source sending up to 25,000
 //!   datagrams a second during the run.
@@ -175,14 +177,21 @@ fn a_captured_packet_replayed_from_many_addresses() {
     assert!(sent > 1000, "{sent} replays sent");
 }
 
-#[test]
-fn samples_reporting_an_rtt_of_an_hour() {
-    let _rt = ispace_integration::realtime();
-    let dir = scratch("security_rtt");
+/// 150 samples a second reporting an RTT of 3,600 s, from a second address as plant id 1,
+/// against `--middleware stream` with `extra` controller flags; the controller's report.
+fn an_hour_of_rtt(tag: &str, extra: &[&str]) -> Value {
+    let dir = scratch(tag);
     let stream = ["--middleware", "stream"];
+    let report = dir.join("controller.json");
+    let r = report.display().to_string();
     let (mut c, addr) = controller(
         "127.0.0.1:0",
-        &[&["--path", "turn90"][..], &stream].concat(),
+        &[
+            &["--path", "turn90", "--report-json", &r][..],
+            &stream,
+            extra,
+        ]
+        .concat(),
     );
     let base = plant_run(&dir, "base", addr, &stream);
     let (attacked, sent) = during(
@@ -200,20 +209,36 @@ fn samples_reporting_an_rtt_of_an_hour() {
     );
     c.terminate();
     judge(
-        "150 samples/s of RTT 3,600 s (stream)",
+        &format!("150 samples/s of RTT 3,600 s (stream{})", extra.join(" ")),
         &base,
         &attacked,
         sent,
     );
+    read_json(&report)
+}
+
+#[test]
+fn samples_reporting_an_rtt_of_an_hour() {
+    let _rt = ispace_integration::realtime();
+    an_hour_of_rtt("security_rtt", &[]);
+    // A budget of 0.1 s a second: the attack's 150 decisions of about 1.3 ms exceed it and
+    // are answered less; the plant's (about 0.2 ms each, 100 a second) are not.
+    let r = an_hour_of_rtt("security_rtt_budget", &["--cpu-budget", "0.1"]);
+    let over = r["counters"]["drops"]["cpu_budget"].as_u64().unwrap_or(0);
+    println!("with --cpu-budget 0.1: {over} samples over budget ({r})");
+    assert!(over > 0, "the attack never exceeded 0.1 s a second: {r}");
 }
 
 #[test]
 fn ten_thousand_plant_ids_from_one_address() {
     let _rt = ispace_integration::realtime();
     let dir = scratch("security_ids");
-    let (mut c, addr) = controller("127.0.0.1:0", &["--path", "turn90"]);
+    let report = dir.join("controller.json");
+    let r = report.display().to_string();
+    let (mut c, addr) = controller("127.0.0.1:0", &["--path", "turn90", "--report-json", &r]);
     let base = plant_run(&dir, "base", addr, &[]);
-    let s = UdpSocket::bind("127.0.0.1:0").unwrap();
+    // From another IP than the plant's (127.0.0.1): the per-source limits tell them apart.
+    let s = UdpSocket::bind("127.0.3.1:0").unwrap();
     for id in 1_000..11_000 {
         let _ = s.send_to(&sample(id, 1, 0.0), addr);
     }
@@ -233,6 +258,13 @@ fn ten_thousand_plant_ids_from_one_address() {
     );
     c.terminate();
     judge("10,000+ plant ids from one address", &base, &attacked, sent);
+    let r = read_json(&report);
+    let d = &r["counters"]["drops"];
+    println!(
+        "plant ids: {} dropped source_rate, {} source_session_cap, {} session_table_full",
+        d["source_rate"], d["source_session_cap"], d["session_table_full"]
+    );
+    assert!(d["source_rate"].as_u64().unwrap_or(0) > 0, "{r}");
 }
 
 /// The plant through a proxy (`--rtt const:0.2`) in front of the controller.

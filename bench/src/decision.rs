@@ -35,6 +35,7 @@ fn core(kind: MiddlewareKind, sessions: usize) -> anyhow::Result<ControllerCore<
         goal_radius: 0.05,
         max_sessions: sessions + 16,
         session_idle: 30.0,
+        limits: Default::default(),
     }))
 }
 
@@ -84,6 +85,8 @@ fn decisions(kind: MiddlewareKind, sessions: usize, traffic: &[(u32, Vec<u8>)]) 
         let now = (j / sessions + 1) as f64 * 0.01;
         let t0 = Instant::now();
         c.handle_datagram(now, *id, bytes);
+        // As the controller does: the decision's time billed to its session's budget.
+        c.charge(t0.elapsed().as_secs_f64());
         while let Some(r) = c.poll_transmit() {
             std::hint::black_box(r);
         }

@@ -27,6 +27,7 @@ fn core(kind: MiddlewareKind) -> anyhow::Result<ControllerCore<u32>> {
         goal_radius: 0.05,
         max_sessions: 16,
         session_idle: 30.0,
+        limits: Default::default(),
     }))
 }
 

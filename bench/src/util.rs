@@ -151,6 +151,11 @@ pub fn fleet_controller(n: usize, report: &std::path::Path) -> Command {
         "127.0.0.1:0",
         "--max-sessions",
         &(n + 16).to_string(),
+        // Every plant of the fleet comes from this host's one address.
+        "--max-sessions-per-source",
+        &(n + 16).to_string(),
+        "--source-rate",
+        &(100 * (n + 16)).to_string(),
     ])
     .arg("--report-json")
     .arg(report);

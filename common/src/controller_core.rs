@@ -39,6 +39,8 @@ use std::sync::Arc;
 
 mod amplification;
 pub use amplification::{AddressValidation, AMPLIFICATION_LIMIT};
+mod limits;
+pub use limits::{Limits, SOURCES_TRACKED};
 
 /// Largest RTT (s) a sample's report is taken at: the plant's RTO ceiling
 /// (`docs/PROTOCOL.md` §11.2). A longer report (§8.3 lets through up to 3,600 s) is taken
@@ -87,6 +89,8 @@ pub struct ControllerConfig {
     pub max_sessions: usize,
     /// A session unheard-of for this long is evicted (s).
     pub session_idle: f64,
+    /// What one session and one source may take ([`Limits`]).
+    pub limits: Limits,
 }
 
 /// Counters kept by the controller core.
@@ -130,6 +134,8 @@ struct Session<A> {
     /// periodic loop; at most [`PREDICTIONS_PENDING`]).
     predictions: VecDeque<(u64, f64, Pose)>,
     validation: AddressValidation,
+    /// Handling time left to spend (s; [`Limits::cpu_budget`]).
+    budget: limits::Bucket,
 }
 
 /// Predictions of a session awaiting their landing.
@@ -175,9 +181,15 @@ pub struct ControllerCore<A> {
     cookie_secret: Option<crate::cookie::CookieSecret>,
     /// The last datagram belonged to a session that exists ([`Self::last_in_session`]).
     last_in_session: bool,
-    /// Unkeyed: the plant ids of each source address's sessions, the source holding the
-    /// most (within one), and when idle sessions may next be looked for.
-    by_source: HashMap<A, Vec<u32>>,
+    /// Unkeyed: the sessions (address, plant id) of each source ([`Self::set_source_of`]),
+    /// the source holding the most (within one), and when idle sessions may next be looked
+    /// for.
+    by_source: HashMap<A, Vec<(A, u32)>>,
+    source_of: fn(&A) -> A,
+    /// Datagrams outside a session, per source ([`Limits::source_rate`]).
+    source_rate: limits::SourceRate<A>,
+    /// The session of the last sample decided, until [`Self::charge`] bills it.
+    to_charge: Option<(Option<A>, u32)>,
     fattest: Option<A>,
     next_idle_scan: f64,
     counters: ControllerCounters,
@@ -199,6 +211,9 @@ impl<A: Clone + Eq + Hash> ControllerCore<A> {
             cookie_secret: None,
             last_in_session: false,
             by_source: HashMap::new(),
+            source_of: A::clone,
+            source_rate: limits::SourceRate::new(),
+            to_charge: None,
             fattest: None,
             next_idle_scan: 0.0,
             counters: ControllerCounters::default(),
@@ -232,6 +247,25 @@ impl<A: Clone + Eq + Hash> ControllerCore<A> {
     /// restarted controller honours none of its predecessor's cookies).
     pub fn set_cookie_secret(&mut self, secret: crate::cookie::CookieSecret) {
         self.cookie_secret = Some(secret);
+    }
+
+    /// Map an address to its source, the unit of [`Limits::max_sessions_per_source`],
+    /// [`Limits::source_rate`] and of the displacement in a full table (default: every
+    /// address is a source of its own; the binary: its IP address, an IPv6 /64,
+    /// [`source_of_socket`]).
+    pub fn set_source_of(&mut self, source_of: fn(&A) -> A) {
+        self.source_of = source_of;
+    }
+
+    /// Bill `seconds` of handling (measured by the caller, e.g. from taking the datagram
+    /// to its reply) to the session of the last sample decided since the last call, if
+    /// any ([`Limits::cpu_budget`]).
+    pub fn charge(&mut self, seconds: f64) {
+        if let Some(key) = self.to_charge.take() {
+            if let Some(s) = self.sessions.get_mut(&key) {
+                s.budget.spend(seconds.max(0.0));
+            }
+        }
     }
 
     /// Whether the last datagram handled belonged to a session that exists now (what a
@@ -288,8 +322,8 @@ impl<A: Clone + Eq + Hash> ControllerCore<A> {
             }
             keep
         });
-        for (src, pid) in gone {
-            if let Some(a) = src {
+        for (addr, pid) in gone {
+            if let Some(a) = addr {
                 self.forget_source(&a, pid);
             }
         }
@@ -297,11 +331,12 @@ impl<A: Clone + Eq + Hash> ControllerCore<A> {
     }
 
     fn forget_source(&mut self, a: &A, pid: u32) {
-        if let Some(v) = self.by_source.get_mut(a) {
-            v.retain(|&p| p != pid);
+        let src = (self.source_of)(a);
+        if let Some(v) = self.by_source.get_mut(&src) {
+            v.retain(|(x, p)| !(*p == pid && x == a));
             if v.is_empty() {
-                self.by_source.remove(a);
-                if self.fattest.as_ref() == Some(a) {
+                self.by_source.remove(&src);
+                if self.fattest.as_ref() == Some(&src) {
                     self.fattest = None;
                 }
             }
@@ -313,6 +348,7 @@ impl<A: Clone + Eq + Hash> ControllerCore<A> {
     /// as in fq_codel, RFC 8290). So one source's many plant ids cannot keep out another
     /// source's plant, and never close a session of a source holding fewer.
     fn displace_for(&mut self, from: &A) -> bool {
+        let from = &(self.source_of)(from);
         if self.fattest.is_none() {
             self.fattest = self
                 .by_source
@@ -328,14 +364,14 @@ impl<A: Clone + Eq + Hash> ControllerCore<A> {
         if fat == *from || mine + 1 >= theirs {
             return false;
         }
-        let Some(pid) = self.by_source.get_mut(&fat).and_then(Vec::pop) else {
+        let Some((addr, pid)) = self.by_source.get_mut(&fat).and_then(Vec::pop) else {
             return false;
         };
         if theirs == 1 {
             self.by_source.remove(&fat);
             self.fattest = None;
         }
-        self.sessions.remove(&(Some(fat), pid));
+        self.sessions.remove(&(Some(addr), pid));
         self.counters.sessions_displaced += 1;
         true
     }
@@ -344,6 +380,7 @@ impl<A: Clone + Eq + Hash> ControllerCore<A> {
     pub fn handle_datagram(&mut self, now: f64, from: A, bytes: &[u8]) {
         self.counters.received += 1;
         self.last_in_session = false;
+        self.to_charge = None;
         let (sensor, cookie) = match crate::auth::decode_with_cookie(self.key.as_deref(), bytes) {
             Ok((Packet::Sensor(s), cookie)) => (s, cookie),
             Ok((Packet::Control(_) | Packet::Reference(_), _)) => {
@@ -372,6 +409,10 @@ impl<A: Clone + Eq + Hash> ControllerCore<A> {
         if sensor.sample_seq <= session.last_sample_seq {
             return self.counters.drops.count("stale");
         }
+        // Over its handling budget: not decided on (the plant's next sample may be).
+        if !session.budget.refill(now, self.cfg.limits.cpu_budget) {
+            return self.counters.drops.count("cpu_budget");
+        }
         // A jump no real plant makes (46 h of samples at 10 ms): garbage that would
         // otherwise make every later genuine sample "stale".
         if session.last_sample_seq > 0
@@ -383,6 +424,7 @@ impl<A: Clone + Eq + Hash> ControllerCore<A> {
         session.last_seen = now;
         session.last_sample_seq = sensor.sample_seq;
         let (decision, plan) = decide(&self.cfg, session, &sensor, now);
+        self.to_charge = Some(key);
         if let Some(e) = decision.prediction_error {
             self.prediction_errors.push(e);
         }
@@ -435,20 +477,34 @@ impl<A: Clone + Eq + Hash> ControllerCore<A> {
         sensor: &SensorPacket,
     ) -> Result<(Option<A>, u32), Option<&'static str>> {
         let key = (Some(from.clone()), sensor.header.plant_id);
-        if !self.sessions.contains_key(&key) {
-            if !self.make_room(now) && !self.displace_for(from) {
-                return Err(Some("session_table_full"));
+        let epoch = sensor.header.epoch;
+        let known = self.sessions.get(&key).map(|s| s.epoch);
+        if known != Some(epoch) {
+            let src = (self.source_of)(from);
+            if !self
+                .source_rate
+                .take(now, &src, self.cfg.limits.source_rate)
+            {
+                return Err(Some("source_rate"));
             }
-            let v = self.by_source.entry(from.clone()).or_default();
-            v.push(sensor.header.plant_id);
-            let n = v.len();
-            let fat = self.fattest.as_ref();
-            if fat.is_none_or(|f| self.by_source.get(f).map_or(0, Vec::len) < n) {
-                self.fattest = Some(from.clone());
+            if known.is_none() {
+                let held = self.by_source.get(&src).map_or(0, Vec::len);
+                if held >= self.cfg.limits.max_sessions_per_source {
+                    return Err(Some("source_session_cap"));
+                }
+                if !self.make_room(now) && !self.displace_for(from) {
+                    return Err(Some("session_table_full"));
+                }
+                let v = self.by_source.entry(src.clone()).or_default();
+                v.push((from.clone(), sensor.header.plant_id));
+                let n = v.len();
+                let fat = self.fattest.as_ref();
+                if fat.is_none_or(|f| self.by_source.get(f).map_or(0, Vec::len) < n) {
+                    self.fattest = Some(src);
+                }
             }
         }
         let (cfg, base) = (&self.cfg, self.seq_base);
-        let epoch = sensor.header.epoch;
         let session = self.sessions.entry(key.clone()).or_insert_with(|| {
             self.counters.sessions_opened += 1;
             new_session(from.clone(), epoch, cfg, base)
@@ -490,6 +546,13 @@ impl<A: Clone + Eq + Hash> ControllerCore<A> {
         }
         if self.epochs.get(&pid).is_some_and(|&e| epoch < e) {
             return Err(Some("old_epoch"));
+        }
+        let src = (self.source_of)(from);
+        if !self
+            .source_rate
+            .take(now, &src, self.cfg.limits.source_rate)
+        {
+            return Err(Some("source_rate"));
         }
         let Some(secret) = &self.cookie_secret else {
             return Err(Some("no_cookie_secret"));
@@ -568,7 +631,14 @@ fn new_session<A>(addr: A, epoch: u64, cfg: &ControllerConfig, seq_base: u64) ->
         middleware: cfg.middleware.build(&cfg.gsm, &cfg.path),
         predictions: VecDeque::new(),
         validation: AddressValidation::default(),
+        budget: limits::Bucket::full(cfg.limits.cpu_budget),
     }
+}
+
+/// The source of a socket address: its IP address, an IPv6 address's /64, port 0 (an
+/// IPv4-mapped address is its IPv4 one), as netem-proxy's per-source caps take it.
+pub fn source_of_socket(a: &std::net::SocketAddr) -> std::net::SocketAddr {
+    std::net::SocketAddr::new(crate::proxy_core::source_of_addr(a), 0)
 }
 
 /// `p` encoded, and sealed with `key` if there is one.
@@ -696,5 +766,7 @@ fn landing_error(
 
 #[cfg(test)]
 mod bounds_tests;
+#[cfg(test)]
+mod budget_tests;
 #[cfg(test)]
 mod keyed_tests;

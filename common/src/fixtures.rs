@@ -25,5 +25,6 @@ pub(crate) fn controller(path: &Path, middleware: &str) -> ControllerCore<u32> {
         goal_radius: 0.05,
         max_sessions: 16,
         session_idle: 30.0,
+        limits: Default::default(),
     })
 }

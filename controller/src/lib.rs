@@ -192,6 +192,7 @@ fn serve(
         None => None,
     };
     let mut core: ControllerCore<SocketAddr> = ControllerCore::new(cfg);
+    core.set_source_of(common::controller_core::source_of_socket);
     let key = opts.key.clone();
     let opts_fault = opts.fault;
     if let Some(k) = opts.key {
@@ -277,6 +278,10 @@ fn serve(
                 None => recv_errors += 1,
             }
             let decided = core.counters().replies > replies;
+            if decided {
+                // The core's time on this sample, billed to its session's budget.
+                core.charge(taken.elapsed().as_secs_f64());
+            }
             let decision = decided.then(|| core.last_decision()).flatten();
             // Only a datagram of a session that exists gets recorded (and a channel).
             if core.last_in_session() {

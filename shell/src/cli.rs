@@ -235,6 +235,12 @@ pub struct ControllerFlags {
     pub max_sessions: Option<usize>,
     #[arg(long, allow_hyphen_values = true, help = h("Forget a plant unheard-of for this long (s)", d().controller.session_idle))]
     pub session_idle: Option<f64>,
+    #[arg(long, help = h("Handling time a session may take per second (s); beyond it its samples are dropped (cpu_budget)", d().controller.cpu_budget))]
+    pub cpu_budget: Option<f64>,
+    #[arg(long, help = h("Most sessions of one source address (an IPv6 /64) without a key (source_session_cap)", d().controller.max_sessions_per_source))]
+    pub max_sessions_per_source: Option<usize>,
+    #[arg(long, help = h("Datagrams a second one source address may send outside its sessions: first contacts, new plant ids, cookie requests (source_rate)", d().controller.source_rate))]
+    pub source_rate: Option<f64>,
 }
 
 impl ControllerFlags {
@@ -253,6 +259,12 @@ impl ControllerFlags {
         set(&mut c.speed_tolerance, &self.speed_tolerance);
         set(&mut c.max_sessions, &self.max_sessions);
         set(&mut c.session_idle, &self.session_idle);
+        set(&mut c.cpu_budget, &self.cpu_budget);
+        set(
+            &mut c.max_sessions_per_source,
+            &self.max_sessions_per_source,
+        );
+        set(&mut c.source_rate, &self.source_rate);
         let t = &mut c.tracker;
         set(&mut t.kind, &self.tracker);
         set(&mut t.qc.alpha, &self.alpha);

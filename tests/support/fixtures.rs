@@ -55,6 +55,7 @@ pub fn controller_config(path: &str, max_sessions: usize) -> Option<ControllerCo
         goal_radius: 0.05,
         max_sessions,
         session_idle: 30.0,
+        limits: Default::default(),
     })
 }
 

@@ -68,7 +68,9 @@ fn many_plant_ids_of_one_source_do_not_keep_another_out() {
         c.handle_datagram(0.0, 7, &first_sample(id));
     }
     assert_eq!(c.sessions(), 16);
-    assert_eq!(c.counters().drops.get("session_table_full"), 10_000 - 16);
+    // A second of the source's rate outside sessions (1,000) reaches the table.
+    assert_eq!(c.counters().drops.get("source_rate"), 9_000);
+    assert_eq!(c.counters().drops.get("session_table_full"), 1_000 - 16);
     while c.poll_transmit().is_some() {}
     // The plant at another address gets a session, displacing one of the flood's.
     for k in 1..=50 {

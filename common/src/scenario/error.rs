@@ -28,6 +28,12 @@ pub const FLAGS: &[(&str, &str)] = &[
     ("controller.epsilon", "--epsilon"),
     ("controller.k_max", "--k-max"),
     ("controller.session_idle", "--session-idle"),
+    ("controller.cpu_budget", "--cpu-budget"),
+    (
+        "controller.max_sessions_per_source",
+        "--max-sessions-per-source",
+    ),
+    ("controller.source_rate", "--source-rate"),
     ("controller.speed_tolerance", "--speed-tolerance"),
     ("controller.tracker.qc.alpha", "--alpha"),
     ("controller.tracker.qc.d_max", "--qc-d-max"),

@@ -208,6 +208,14 @@ pub struct ControllerSettings {
     pub max_sessions: usize,
     /// Forget a plant unheard-of for this long (s).
     pub session_idle: f64,
+    /// Handling time a session may take per second (s); beyond it its samples are dropped
+    /// as `cpu_budget` until the budget refills.
+    pub cpu_budget: f64,
+    /// Most sessions of one source address (an IPv6 /64) without a key.
+    pub max_sessions_per_source: usize,
+    /// Datagrams a second one source address may send outside its sessions (first
+    /// contacts, new plant ids, cookie requests).
+    pub source_rate: f64,
     pub tracker: TrackerSettings,
 }
 
@@ -225,6 +233,10 @@ impl Default for ControllerSettings {
             speed_tolerance: crate::middleware::speed::TOLERANCE,
             max_sessions: 4096,
             session_idle: 30.0,
+            cpu_budget: crate::controller_core::Limits::default().cpu_budget,
+            max_sessions_per_source: crate::controller_core::Limits::default()
+                .max_sessions_per_source,
+            source_rate: crate::controller_core::Limits::default().source_rate,
             tracker: TrackerSettings::default(),
         }
     }
@@ -394,6 +406,19 @@ impl Scenario {
             return Err(setting("controller.max_sessions", "must be at least 1"));
         }
         positive("controller.session_idle", c.session_idle)?;
+        positive("controller.cpu_budget", c.cpu_budget)?;
+        if c.max_sessions_per_source == 0 {
+            return Err(setting(
+                "controller.max_sessions_per_source",
+                "must be at least 1",
+            ));
+        }
+        if c.source_rate.is_nan() || c.source_rate < 1.0 {
+            return Err(setting(
+                "controller.source_rate",
+                format!("{} must be at least 1 datagram a second", c.source_rate),
+            ));
+        }
         if !(c.playout_delay.is_finite() && (0.0..=MAX_RTT_S).contains(&c.playout_delay)) {
             return Err(setting(
                 "controller.playout_delay",

@@ -205,6 +205,11 @@ impl Resolved {
             goal_radius: s.goal_radius,
             max_sessions: c.max_sessions,
             session_idle: c.session_idle,
+            limits: crate::controller_core::Limits {
+                cpu_budget: c.cpu_budget,
+                max_sessions_per_source: c.max_sessions_per_source,
+                source_rate: c.source_rate,
+            },
         }
     }
 
