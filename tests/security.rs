@@ -9,8 +9,8 @@
 //! * unkeyed: 10,000 plant ids from one address (another IP than the plant's), then 20
 //!   new ids per millisecond;
 //! * through netem-proxy (`--rtt const:0.2`): 1,024 sources of one 7-byte datagram each
-//!   (the flow table's size) before the plant starts; one source sending up to 25,000
-//!   datagrams a second during the run.
+//!   (the flow table's size) before the plant starts; one source (another IP than the
+//!   plant's) sending up to 33,000 datagrams a second during the run.
 
 use common::geom::{Command, Pose};
 use common::wire::{self, Header, Packet, SensorPacket};
@@ -177,21 +177,17 @@ fn a_captured_packet_replayed_from_many_addresses() {
     assert!(sent > 1000, "{sent} replays sent");
 }
 
-/// 150 samples a second reporting an RTT of 3,600 s, from a second address as plant id 1,
-/// against `--middleware stream` with `extra` controller flags; the controller's report.
-fn an_hour_of_rtt(tag: &str, extra: &[&str]) -> Value {
+/// `per_ms` samples a millisecond (or one every 6.667 ms: 150 a second, with 0) reporting an
+/// RTT of 3,600 s, from a second address as plant id 1, against `--middleware stream`;
+/// the controller's report.
+fn an_hour_of_rtt(tag: &str, per_ms: u64) -> Value {
     let dir = scratch(tag);
     let stream = ["--middleware", "stream"];
     let report = dir.join("controller.json");
     let r = report.display().to_string();
     let (mut c, addr) = controller(
         "127.0.0.1:0",
-        &[
-            &["--path", "turn90", "--report-json", &r][..],
-            &stream,
-            extra,
-        ]
-        .concat(),
+        &[&["--path", "turn90", "--report-json", &r][..], &stream].concat(),
     );
     let base = plant_run(&dir, "base", addr, &stream);
     let (attacked, sent) = during(
@@ -199,9 +195,12 @@ fn an_hour_of_rtt(tag: &str, extra: &[&str]) -> Value {
             let s = UdpSocket::bind("127.0.0.1:0").unwrap();
             let mut k = 1;
             while !flag.load(Ordering::Relaxed) {
-                let _ = s.send_to(&sample(1, k, 3600.0), addr);
-                k += 1;
-                std::thread::sleep(Duration::from_micros(6_667));
+                for _ in 0..per_ms.max(1) {
+                    let _ = s.send_to(&sample(1, k, 3600.0), addr);
+                    k += 1;
+                }
+                let pause = if per_ms == 0 { 6_667 } else { 1_000 };
+                std::thread::sleep(Duration::from_micros(pause));
             }
             k - 1
         },
@@ -209,7 +208,10 @@ fn an_hour_of_rtt(tag: &str, extra: &[&str]) -> Value {
     );
     c.terminate();
     judge(
-        &format!("150 samples/s of RTT 3,600 s (stream{})", extra.join(" ")),
+        &match per_ms {
+            0 => "150 samples/s of RTT 3,600 s (stream)".to_string(),
+            n => format!("{n},000 samples/s of RTT 3,600 s (stream)"),
+        },
         &base,
         &attacked,
         sent,
@@ -220,13 +222,18 @@ fn an_hour_of_rtt(tag: &str, extra: &[&str]) -> Value {
 #[test]
 fn samples_reporting_an_rtt_of_an_hour() {
     let _rt = ispace_integration::realtime();
-    an_hour_of_rtt("security_rtt", &[]);
-    // A budget of 0.1 s a second: the attack's 150 decisions of about 1.3 ms exceed it and
-    // are answered less; the plant's (about 0.2 ms each, 100 a second) are not.
-    let r = an_hour_of_rtt("security_rtt_budget", &["--cpu-budget", "0.1"]);
-    let over = r["counters"]["drops"]["cpu_budget"].as_u64().unwrap_or(0);
-    println!("with --cpu-budget 0.1: {over} samples over budget ({r})");
-    assert!(over > 0, "the attack never exceeded 0.1 s a second: {r}");
+    an_hour_of_rtt("security_rtt", 0);
+    // 2,000 a second: their decisions (0.3-1.3 ms each) cost more than the default budget
+    // of 0.25 s a second, and are answered less; the plant's (about 0.2 ms each, 100 a
+    // second) are not.
+    let r = an_hour_of_rtt("security_rtt_budget", 2);
+    let c = &r["counters"];
+    let over = c["drops"]["cpu_budget"].as_u64().unwrap_or(0);
+    println!(
+        "2,000 samples/s: {over} over budget (cpu_budget), {} replies of {} received",
+        c["replies"], c["received"]
+    );
+    assert!(over > 0, "the attack never exceeded its budget: {r}");
 }
 
 #[test]
@@ -270,6 +277,7 @@ fn ten_thousand_plant_ids_from_one_address() {
 /// The plant through a proxy (`--rtt const:0.2`) in front of the controller.
 fn through_proxy(
     tag: &str,
+    report: Option<&str>,
 ) -> (
     std::path::PathBuf,
     ispace_integration::Proc,
@@ -278,8 +286,11 @@ fn through_proxy(
 ) {
     let dir = scratch(tag);
     let (c, ctrl) = controller("127.0.0.1:0", &["--path", "turn90"]);
-    let (p, front) =
-        ispace_integration::proxy("127.0.0.1:0", &ctrl.to_string(), &["--rtt", "const:0.2"]);
+    let mut args = vec!["--rtt", "const:0.2"];
+    if let Some(r) = report {
+        args.extend(["--report-json", r]);
+    }
+    let (p, front) = ispace_integration::proxy("127.0.0.1:0", &ctrl.to_string(), &args);
     (dir, c, p, front)
 }
 
@@ -288,7 +299,7 @@ fn a_thousand_one_datagram_sources_at_the_proxy() {
     let _rt = ispace_integration::realtime();
     // Through a 0.2 s RTT J varies more from run to run: a majority of three pairs.
     ispace_integration::majority_of("1,024 proxy flows", 3, |_| {
-        let (dir, mut c, mut p, front) = through_proxy("security_flows");
+        let (dir, mut c, mut p, front) = through_proxy("security_flows", None);
         let base = plant_run(&dir, "base", front, &[]);
         // 1,024 sources of one 7-byte datagram each, never answered: the flow table's size.
         let socks: Vec<UdpSocket> = (0..1024)
@@ -309,17 +320,20 @@ fn a_thousand_one_datagram_sources_at_the_proxy() {
 fn one_source_flooding_the_proxy() {
     let _rt = ispace_integration::realtime();
     ispace_integration::majority_of("proxy flood", 3, |_| {
-        let (dir, mut c, mut p, front) = through_proxy("security_proxy_flood");
+        let report = scratch("security_proxy_flood_report").join("proxy.json");
+        let r = report.display().to_string();
+        let (dir, mut c, mut p, front) = through_proxy("security_proxy_flood", Some(&r));
         let base = plant_run(&dir, "base", front, &[]);
         let (attacked, sent) = during(
             move |flag| {
-                let s = UdpSocket::bind("127.0.0.1:0").unwrap();
+                // From another IP than the plant's: past its 10,000 a second, `source_rate`.
+                let s = UdpSocket::bind("127.0.2.1:0").unwrap();
                 let mut sent = 0;
-                // Up to 25,000 a second: with a 0.2 s delay, more than the 4,096-place release
+                // Up to 33,000 a second: with a 0.2 s delay, more than the 4,096-place release
                 // queue holds, so without a per-flow share the plant's datagrams would find it
                 // full.
                 while !flag.load(Ordering::Relaxed) {
-                    for _ in 0..25 {
+                    for _ in 0..33 {
                         sent += u64::from(s.send_to(b"flood!!", front).is_ok());
                     }
                     std::thread::sleep(Duration::from_millis(1));
@@ -330,6 +344,11 @@ fn one_source_flooding_the_proxy() {
         );
         p.terminate();
         c.terminate();
+        let up = &read_json(&report)["up"]["dropped"];
+        println!(
+            "proxy flood: {} source_rate, {} flow_share",
+            up["source_rate"], up["flow_share"]
+        );
         check("one source flooding the proxy", &base, &attacked, sent)
     });
 }

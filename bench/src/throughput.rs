@@ -124,6 +124,9 @@ fn proxy_run(
         "3",
         "--queue",
         "1000000",
+        // The blast is one source far beyond a plant's rate.
+        "--source-rate",
+        "1000000000",
     ])
     .args(extra)
     .arg("--report-json")

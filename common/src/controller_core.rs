@@ -40,7 +40,8 @@ use std::sync::Arc;
 mod amplification;
 pub use amplification::{AddressValidation, AMPLIFICATION_LIMIT};
 mod limits;
-pub use limits::{Limits, SOURCES_TRACKED};
+pub use crate::rate::SOURCES_TRACKED;
+pub use limits::Limits;
 
 /// Largest RTT (s) a sample's report is taken at: the plant's RTO ceiling
 /// (`docs/PROTOCOL.md` §11.2). A longer report (§8.3 lets through up to 3,600 s) is taken
@@ -135,7 +136,7 @@ struct Session<A> {
     predictions: VecDeque<(u64, f64, Pose)>,
     validation: AddressValidation,
     /// Handling time left to spend (s; [`Limits::cpu_budget`]).
-    budget: limits::Bucket,
+    budget: crate::rate::Bucket,
 }
 
 /// Predictions of a session awaiting their landing.
@@ -187,7 +188,7 @@ pub struct ControllerCore<A> {
     by_source: HashMap<A, Vec<(A, u32)>>,
     source_of: fn(&A) -> A,
     /// Datagrams outside a session, per source ([`Limits::source_rate`]).
-    source_rate: limits::SourceRate<A>,
+    source_rate: crate::rate::SourceRate<A>,
     /// The session of the last sample decided, until [`Self::charge`] bills it.
     to_charge: Option<(Option<A>, u32)>,
     fattest: Option<A>,
@@ -212,7 +213,7 @@ impl<A: Clone + Eq + Hash> ControllerCore<A> {
             last_in_session: false,
             by_source: HashMap::new(),
             source_of: A::clone,
-            source_rate: limits::SourceRate::new(),
+            source_rate: crate::rate::SourceRate::new(),
             to_charge: None,
             fattest: None,
             next_idle_scan: 0.0,
@@ -631,7 +632,7 @@ fn new_session<A>(addr: A, epoch: u64, cfg: &ControllerConfig, seq_base: u64) ->
         middleware: cfg.middleware.build(&cfg.gsm, &cfg.path),
         predictions: VecDeque::new(),
         validation: AddressValidation::default(),
-        budget: limits::Bucket::full(cfg.limits.cpu_budget),
+        budget: crate::rate::Bucket::full(cfg.limits.cpu_budget),
     }
 }
 

@@ -30,6 +30,7 @@ pub mod middleware;
 pub mod path;
 pub mod plant_core;
 pub mod proxy_core;
+pub mod rate;
 pub mod reservoir;
 pub mod ros_msgs;
 pub mod rtt;

@@ -77,6 +77,10 @@ pub struct ServeArgs {
     /// Maximum concurrent flows of one source IP address (an IPv6 /64).
     #[arg(long, default_value_t = 64)]
     pub max_flows_per_source: usize,
+    /// Most datagrams a second from one source IP address (an IPv6 /64); more are
+    /// dropped (source_rate).
+    #[arg(long, default_value_t = 10_000.0)]
+    pub source_rate: f64,
     /// Larger datagrams are dropped (bytes, at most 65507).
     #[arg(long, default_value_t = 2048)]
     pub max_datagram: usize,
@@ -178,6 +182,7 @@ impl ServeArgs {
             record: self.record.clone(),
             max_flows: self.max_flows,
             max_flows_per_source: self.max_flows_per_source,
+            source_rate: self.source_rate,
             max_datagram: self.max_datagram,
             idle_timeout: Duration::from_secs_f64(idle),
             spin_margin: Duration::from_micros(self.spin_us),

@@ -51,6 +51,9 @@ pub struct ProxyConfig {
     /// Flows one source IP address (an IPv6 /64) may hold (`--max-flows-per-source`); a new
     /// client address beyond them is dropped as `source_flow_cap`.
     pub max_flows_per_source: usize,
+    /// Datagrams a second one source IP address (an IPv6 /64) may send (`--source-rate`);
+    /// more are dropped as `source_rate`.
+    pub source_rate: f64,
     /// Larger datagrams are dropped as `oversize` (`--max-datagram`, <= 65507).
     pub max_datagram: usize,
     /// A flow with no traffic either way for this long is evicted (`--idle-timeout`).
@@ -71,7 +74,7 @@ pub struct ProxyConfig {
 
 impl ProxyConfig {
     /// Defaults: the default scenario's network (builtin iSpace RTT, uplink split, seed 1,
-    /// queue 4096), 1024 flows, 64 per source IP, 2048-byte datagrams, 60 s idle timeout, 100 us spin
+    /// queue 4096), 1024 flows, 64 per source IP, 10,000 datagrams a second per source IP, 2048-byte datagrams, 60 s idle timeout, 100 us spin
     /// margin, 50 us linger for a reply, 200 us warm-up lead, real-time datapath thread.
     pub fn new(upstream: SocketAddr) -> Self {
         Self {
@@ -80,6 +83,7 @@ impl ProxyConfig {
             record: None,
             max_flows: 1024,
             max_flows_per_source: 64,
+            source_rate: 10_000.0,
             max_datagram: 2048,
             idle_timeout: Duration::from_secs(60),
             spin_margin: Duration::from_micros(100),
@@ -114,6 +118,12 @@ impl ProxyConfig {
         }
         if self.max_flows_per_source == 0 {
             return bad("--max-flows-per-source must be at least 1".into());
+        }
+        if self.source_rate.is_nan() || self.source_rate < 1.0 {
+            return bad(format!(
+                "--source-rate must be at least 1 datagram a second (got {})",
+                self.source_rate
+            ));
         }
         if self.network.queue == 0 {
             return bad("--queue must be at least 1".into());
@@ -167,6 +177,7 @@ mod tests {
         for f in [
             |c: &mut ProxyConfig| c.max_flows = 0,
             |c: &mut ProxyConfig| c.max_flows_per_source = 0,
+            |c: &mut ProxyConfig| c.source_rate = 0.5,
             |c: &mut ProxyConfig| c.network.queue = 0,
             |c: &mut ProxyConfig| c.max_datagram = 70_000,
             |c: &mut ProxyConfig| c.idle_timeout = Duration::ZERO,

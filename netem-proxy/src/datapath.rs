@@ -162,7 +162,8 @@ impl Datapath {
         };
         let dp = Self {
             core: ProxyCore::new(cfg.core_config(), cfg.impairments(), pairing)
-                .cap_per_source(source_of_addr, cfg.max_flows_per_source),
+                .cap_per_source(source_of_addr, cfg.max_flows_per_source)
+                .rate_per_source(source_of_addr, cfg.source_rate),
             clock: Clock::start(),
             listen,
             upstreams: Upstreams::new(cfg.upstream),

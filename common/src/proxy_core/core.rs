@@ -33,6 +33,10 @@ pub struct ProxyCore<K, D = RttPairing<FlowId>> {
     records: VecDeque<DelayRecord>,
     /// Flows with at least one datagram in the release queue.
     busy_flows: usize,
+    /// The source of a client and the datagrams a second one source may send
+    /// ([`Self::rate_per_source`]), and each source's bucket.
+    source_rate: Option<(super::flows::SourceOf<K>, f64)>,
+    rates: crate::rate::SourceRate<std::net::IpAddr>,
 }
 
 impl<K: Eq + Hash + Clone, D: DelaySource> ProxyCore<K, D> {
@@ -49,7 +53,18 @@ impl<K: Eq + Hash + Clone, D: DelaySource> ProxyCore<K, D> {
             events: VecDeque::new(),
             records: VecDeque::new(),
             busy_flows: 0,
+            source_rate: None,
+            rates: crate::rate::SourceRate::new(),
         }
+    }
+
+    /// Let one source (`source_of` of a client key) send at most `rate` datagrams a second
+    /// (a second's worth at once); beyond it they are dropped as `source_rate` before any
+    /// flow, impairment or queue work (netem-proxy: `--source-rate`). Replies from
+    /// upstream are not counted.
+    pub fn rate_per_source(mut self, source_of: fn(&K) -> std::net::IpAddr, rate: f64) -> Self {
+        self.source_rate = Some((source_of, rate));
+        self
     }
 
     /// Let one source (`source_of` of a client key) hold at most `cap` flows; a new client
@@ -71,6 +86,11 @@ impl<K: Eq + Hash + Clone, D: DelaySource> ProxyCore<K, D> {
         let oversize = bytes.len() > self.cfg.max_datagram;
         let (flow, client) = match from {
             Origin::Client(client) => {
+                if let Some((source_of, rate)) = self.source_rate {
+                    if !self.rates.take(now, &source_of(&client), rate) {
+                        return self.stats.dropped(dir, DropReason::SourceRate);
+                    }
+                }
                 if oversize {
                     return self.stats.dropped(dir, DropReason::Oversize);
                 }

@@ -112,3 +112,44 @@ fn one_source_ip_cannot_fill_the_flow_table() {
     assert_eq!(r.flows_source_evicted, 1024 - 64);
     assert_eq!(r.flows_early_evicted, 0);
 }
+
+/// One source flooding at 33,000 datagrams a second past a 10,000-a-second rate: a
+/// second's worth, then its rate, is let through; a plant at another address loses none.
+#[test]
+fn one_source_sends_at_most_its_rate() {
+    use std::net::SocketAddr;
+    let mut c = ProxyCore::new(
+        ProxyCoreConfig::default(),
+        Impairments::none(),
+        DelayFn(fixed(0.0)),
+    )
+    .rate_per_source(source_of_addr, 10_000.0);
+    let flood = SocketAddr::from(([127, 0, 2, 1], 5000));
+    let plant = SocketAddr::from(([127, 0, 0, 1], 4000));
+    let (mut through, mut plant_through) = (0, 0);
+    // 2 s: 33 datagrams of the flood a millisecond, one of the plant every 10 ms.
+    for ms in 0..2000u32 {
+        let t = f64::from(ms) * 1e-3;
+        for _ in 0..33 {
+            c.handle_datagram(t, Origin::Client(flood), b"flood!!");
+        }
+        if ms % 10 == 0 {
+            c.handle_datagram(t, Origin::Client(plant), b"sample");
+        }
+        while let Some(out) = c.poll_transmit(t) {
+            if out.client == plant {
+                plant_through += 1;
+            } else {
+                through += 1;
+            }
+        }
+    }
+    assert_eq!(plant_through, 200);
+    // 10,000 at once, then 10 a millisecond for 1.999 s.
+    assert!(
+        (29_900..=30_100).contains(&through),
+        "{through} let through"
+    );
+    let dropped = c.drops(Dir::Up).get(DropReason::SourceRate);
+    assert_eq!(dropped, 66_000 - through as u64);
+}

@@ -45,6 +45,9 @@ pub enum DropReason {
     /// A new flow was needed but its source (a client's IP address) already held its cap of
     /// flows, all answered or busy ([`crate::proxy_core::FlowTable::cap_per_source`]).
     SourceFlowCap,
+    /// The datagram's source (a client's IP address) had sent its rate's worth already
+    /// ([`crate::proxy_core::ProxyCore::rate_per_source`]).
+    SourceRate,
 }
 
 impl DropReason {
@@ -65,6 +68,7 @@ impl DropReason {
             Self::LawLoss => "law_loss",
             Self::FlowShare => "flow_share",
             Self::SourceFlowCap => "source_flow_cap",
+            Self::SourceRate => "source_rate",
         }
     }
 }
