@@ -8,6 +8,7 @@
 //! figures). See `docs/PERFORMANCE.md`.
 
 mod attack;
+mod attack_unkeyed;
 mod decision;
 mod fidelity;
 mod fleet;
@@ -109,9 +110,11 @@ enum Cmd {
         #[arg(long, default_value_t = 8.0)]
         secs: f64,
     },
-    /// The keyed controller under a captured sample replayed from many addresses.
+    /// The keyed controller under a captured sample replayed from many addresses, then the
+    /// unkeyed attacks at full size: 150 samples/s of RTT 3,600 s, 10,000 plant ids, 1,024
+    /// proxy flows, 33,000 datagrams/s through the proxy.
     Attack {
-        /// Source addresses (127.1.x.y).
+        /// Source addresses of the replay (127.1.x.y).
         #[arg(long, default_value_t = 10_000)]
         addresses: u32,
     },
@@ -233,6 +236,11 @@ fn real_main(cli: Cli) -> anyhow::Result<()> {
             section("rtt-cost", rtt_cost::run(3000), &mut rows);
             section("decision", decision::run(1000, 20, 3), &mut rows);
             section("attack", attack::run(10_000), &mut rows);
+            section(
+                "attack, unkeyed",
+                attack_unkeyed::run(10_000, 1024, 33),
+                &mut rows,
+            );
             section("fuzz", fuzz::run(1_000_000), &mut rows);
             section("ros2", ros2::run(8.0), &mut rows);
             section(
@@ -301,7 +309,9 @@ fn real_main(cli: Cli) -> anyhow::Result<()> {
         } => rows.extend(decision::run(sessions, rounds, repeats)?),
         Cmd::Attack { addresses } => {
             util::ensure_built()?;
-            rows.extend(attack::run(addresses)?)
+            rows.extend(attack::run(addresses)?);
+            // The unkeyed attacks at full size (docs/RELIABILITY.md, "Under attack").
+            rows.extend(attack_unkeyed::run(10_000, 1024, 33)?)
         }
         Cmd::Law { datagrams, rate } => {
             util::ensure_built()?;
