@@ -274,6 +274,34 @@ fn ten_thousand_plant_ids_from_one_address() {
     assert!(d["source_rate"].as_u64().unwrap_or(0) > 0, "{r}");
 }
 
+/// Through a 0.2 s RTT one run's J differs from the next by up to a third on this shared VM,
+/// attack or not (0.079 to 0.105 in three runs without one): `n` pairs (each printed), every
+/// run reaching the goal, and the median J of the attacked runs within 10 % of the median
+/// of the runs without.
+fn median_of_pairs(what: &str, n: usize, mut pair: impl FnMut() -> (Value, Value, u64)) {
+    let (mut base, mut attacked, mut sent) = (Vec::new(), Vec::new(), 0);
+    for _ in 0..n {
+        let (b, a, k) = pair();
+        let _ = check(what, &b, &a, k);
+        base.push(b);
+        attacked.push(a);
+        sent += k;
+    }
+    for v in base.iter().chain(&attacked) {
+        assert!(figures(v).0, "{what}: a run did not reach the goal: {v}");
+    }
+    let median = |v: &mut Vec<Value>| {
+        v.sort_by(|x, y| figures(x).1.total_cmp(&figures(y).1));
+        v[v.len() / 2].clone()
+    };
+    judge(
+        &format!("{what}, medians of {n}"),
+        &median(&mut base),
+        &median(&mut attacked),
+        sent,
+    );
+}
+
 /// The plant through a proxy (`--rtt const:0.2`) in front of the controller.
 fn through_proxy(
     tag: &str,
@@ -297,8 +325,7 @@ fn through_proxy(
 #[test]
 fn a_thousand_one_datagram_sources_at_the_proxy() {
     let _rt = ispace_integration::realtime();
-    // Through a 0.2 s RTT J varies more from run to run: a majority of three pairs.
-    ispace_integration::majority_of("1,024 proxy flows", 3, |_| {
+    median_of_pairs("1,024 one-datagram proxy flows", 3, || {
         let (dir, mut c, mut p, front) = through_proxy("security_flows", None);
         let base = plant_run(&dir, "base", front, &[]);
         // 1,024 sources of one 7-byte datagram each, never answered: the flow table's size.
@@ -312,14 +339,14 @@ fn a_thousand_one_datagram_sources_at_the_proxy() {
         let attacked = plant_run(&dir, "attacked", front, &[]);
         p.terminate();
         c.terminate();
-        check("1,024 one-datagram proxy flows", &base, &attacked, 1024)
+        (base, attacked, 1024)
     });
 }
 
 #[test]
 fn one_source_flooding_the_proxy() {
     let _rt = ispace_integration::realtime();
-    ispace_integration::majority_of("proxy flood", 3, |_| {
+    median_of_pairs("one source flooding the proxy", 3, || {
         let report = scratch("security_proxy_flood_report").join("proxy.json");
         let r = report.display().to_string();
         let (dir, mut c, mut p, front) = through_proxy("security_proxy_flood", Some(&r));
@@ -349,6 +376,6 @@ fn one_source_flooding_the_proxy() {
             "proxy flood: {} source_rate, {} flow_share",
             up["source_rate"], up["flow_share"]
         );
-        check("one source flooding the proxy", &base, &attacked, sent)
+        (base, attacked, sent)
     });
 }
