@@ -4,7 +4,8 @@
 //! 150 samples/s reporting an RTT of 3,600 s (`--middleware stream`); 10,000 plant ids, then
 //! 20 new ones a millisecond; and through netem-proxy (`--rtt const:0.2`) 1,024 sources of
 //! one 7-byte datagram each before the plant starts, and one source sending up to 33,000
-//! datagrams a second.
+//! datagrams a second (these two as the medians of three pairs: one run's J through a
+//! 0.2 s RTT differs from the next by up to a third on this VM, attack or not).
 
 use crate::util::{self, Row};
 use common::geom::{Command as Cmd, Pose};
@@ -225,6 +226,58 @@ pub fn run(ids: u32, flows: usize, per_ms: u32) -> anyhow::Result<Vec<Row>> {
         detail,
     ));
 
+    // Through a 0.2 s RTT one run's J differs from the next by up to a third on this VM,
+    // attack or not: the medians of three pairs.
+    let (base, attacked, sent, detail) = median_of(3, || flows_attack(flows))?;
+    rows.push(row(
+        &format!("{flows} one-datagram proxy sources before the run, RTT 0.2 s, medians of 3"),
+        base,
+        attacked,
+        sent,
+        detail,
+    ));
+    let (base, attacked, sent, detail) = median_of(3, || flood_attack(per_ms))?;
+    rows.push(row(
+        &format!(
+            "one source at up to {per_ms},000 datagrams/s through the proxy, RTT 0.2 s, medians of 3"
+        ),
+        base,
+        attacked,
+        sent,
+        detail,
+    ));
+    Ok(rows)
+}
+
+/// One pair: the plant without and with an attack; what the attack sent; its drops.
+type Pair = (Figures, Figures, u64, String);
+
+/// `n` pairs: the median run without and the median run with the attack (by J), every
+/// datagram the attacks sent, each pair's J and drops.
+fn median_of(n: usize, mut pair: impl FnMut() -> anyhow::Result<Pair>) -> anyhow::Result<Pair> {
+    let (mut base, mut attacked, mut sent, mut details) = (Vec::new(), Vec::new(), 0, Vec::new());
+    for _ in 0..n {
+        let (b, a, k, d) = pair()?;
+        details.push(format!("J {:.4} vs {:.4}: {d}", a.1, b.1));
+        base.push(b);
+        attacked.push(a);
+        sent += k;
+    }
+    let all_goal = base.iter().chain(&attacked).all(|f| f.0);
+    let median = |v: &mut Vec<Figures>| {
+        v.sort_by(|x, y| x.1.total_cmp(&y.1));
+        v[v.len() / 2]
+    };
+    let (mut b, mut a) = (median(&mut base), median(&mut attacked));
+    // A run that missed the goal fails the row.
+    b.0 &= all_goal;
+    a.0 &= all_goal;
+    Ok((b, a, sent, details.join("; ")))
+}
+
+/// 1,024 sources of one 7-byte datagram each (from the plant's host), before the plant
+/// runs through the proxy.
+fn flows_attack(flows: usize) -> anyhow::Result<Pair> {
     let s = Setup::new("attack-flows", &[], true)?;
     let base = plant(&s.dir, "base", s.front, &[])?;
     let socks: Vec<UdpSocket> = (0..flows)
@@ -242,17 +295,12 @@ pub fn run(ids: u32, flows: usize, per_ms: u32) -> anyhow::Result<Vec<Row>> {
         p["up"]["dropped"]["source_flow_cap"].as_u64().unwrap_or(0),
         p["flows_evicted"].as_u64().unwrap_or(0),
     );
-    rows.push(row(
-        &format!(
-            "{} one-datagram proxy sources before the run, RTT 0.2 s",
-            socks.len()
-        ),
-        base,
-        attacked,
-        socks.len() as u64,
-        detail,
-    ));
+    Ok((base, attacked, socks.len() as u64, detail))
+}
 
+/// One source (another IP than the plant's) at up to `per_ms` datagrams a millisecond
+/// through the proxy while the plant runs.
+fn flood_attack(per_ms: u32) -> anyhow::Result<Pair> {
     let s = Setup::new("attack-flood", &[], true)?;
     let base = plant(&s.dir, "base", s.front, &[])?;
     let (attacked, sent) = during(&s, &[], move |to, flag| {
@@ -271,17 +319,10 @@ pub fn run(ids: u32, flows: usize, per_ms: u32) -> anyhow::Result<Vec<Row>> {
     let (_, p) = s.finish()?;
     let up = &p["up"]["dropped"];
     let detail = format!(
-        "source_rate {}, flow_share {}, queue_full {}",
+        "{sent} sent, source_rate {}, flow_share {}, queue_full {}",
         up["source_rate"].as_u64().unwrap_or(0),
         up["flow_share"].as_u64().unwrap_or(0),
         up["queue_full"].as_u64().unwrap_or(0)
     );
-    rows.push(row(
-        &format!("one source at up to {per_ms},000 datagrams/s through the proxy, RTT 0.2 s"),
-        base,
-        attacked,
-        sent,
-        detail,
-    ));
-    Ok(rows)
+    Ok((base, attacked, sent, detail))
 }
