@@ -243,14 +243,23 @@ fn memory_stays_flat_under_traffic() {
     let _rt = ispace_integration::realtime();
     let dir = scratch("reliability_flat");
     let (crep, prep) = (dir.join("c.json"), dir.join("p.json"));
+    // One source far past a plant's rates (a new epoch per datagram): the per-source rate
+    // limits, which would drop most of it, raised, so every datagram takes the full path.
     let (mut c, ca) = controller(
         "127.0.0.1:0",
-        &["--report-json", &crep.display().to_string()],
+        &[
+            "--report-json",
+            &crep.display().to_string(),
+            "--source-rate",
+            "1000000",
+        ],
     );
     let (mut p, pa) = proxy(
         "127.0.0.1:0",
         &ca.to_string(),
         &[
+            "--source-rate",
+            "1000000",
             "--rtt",
             "const:0.001",
             "--loss",
