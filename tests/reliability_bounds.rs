@@ -312,7 +312,9 @@ fn soak_memory_stays_flat() {
         .ok()
         .and_then(|s| s.parse().ok())
         .unwrap_or(600);
-    let (mut c, ca) = controller("127.0.0.1:0", &[]);
+    // The garbage's new epochs share the plants' source (the proxy's address): the
+    // controller's per-source rate raised, so the plants' first samples never wait on it.
+    let (mut c, ca) = controller("127.0.0.1:0", &["--source-rate", "1000000"]);
     let (mut p, pa) = proxy(
         "127.0.0.1:0",
         &ca.to_string(),
