@@ -4,7 +4,9 @@
 //! No I/O and no clock: `now` is seconds on the controller's clock. Call order:
 //! `handle_datagram(now, from, bytes)` for each datagram, then drain `poll_transmit()`
 //! (replies to send, with their destination); call `handle_timeout(now)` whenever
-//! `now >= poll_timeout()` to evict idle sessions.
+//! `now >= poll_timeout()` to evict idle sessions. A caller that measures its handling
+//! time bills each decision with `charge(seconds)` after `handle_datagram` (the session's
+//! budget, [`Limits`]); one that does not (the simulator) never throttles a session.
 //!
 //! Per sensor packet (`docs/PROTOCOL.md`, `docs/GSM.md`): the middleware takes the RTT the
 //! plant measured (each measurement once) and the sample, and gives the pose the tracker
