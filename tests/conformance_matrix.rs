@@ -23,15 +23,117 @@ struct Mutant {
     downstream: &'static [&'static str],
     /// Run with a key (the peer and the tester share it): the keyed cases apply.
     keyed: bool,
+    /// Run with `--middleware stream` (both ends): the reference packet's cases apply.
+    stream: bool,
 }
 
-const MUTANTS: [Mutant; 12] = [
+/// A mutant caught by a datagram its flaw takes: the case's own "answered it" (controller)
+/// or "released it" (plant: the outstanding sample released at once), and nothing
+/// downstream.
+const fn takes(fault: &'static str, own: &'static str, detail: &'static str) -> Mutant {
+    Mutant {
+        fault,
+        own,
+        detail,
+        downstream: &[],
+        keyed: false,
+        stream: false,
+    }
+}
+
+/// [`takes`], run with a key.
+const fn keyed(fault: &'static str, own: &'static str, detail: &'static str) -> Mutant {
+    Mutant {
+        keyed: true,
+        ..takes(fault, own, detail)
+    }
+}
+
+const MUTANTS: [Mutant; 34] = [
+    takes(
+        "checks-reported-rtt",
+        "vectors",
+        "the sensor vector of §17 sent",
+    ),
+    Mutant {
+        // The first answers of the later sessions.
+        downstream: &["epoch.new", "session.plant_id", "done.flag"],
+        ..takes(
+            "pads-first-answer",
+            "session.start",
+            "bytes received, a control packet has",
+        )
+    },
+    Mutant {
+        // The vector's sample is taken before it is sent, too.
+        downstream: &["vectors"],
+        ..takes(
+            "echoes-send-time",
+            "answer.echo",
+            "does not echo the sample",
+        )
+    },
+    takes("answers-duplicates", "duplicate.sample", "answered it"),
+    takes("accepts-far-jumps", "stale.seq_jump", "answered it"),
+    Mutant {
+        // Every later first answer in a new epoch (the first session follows the vector's).
+        downstream: &["session.start", "session.plant_id", "done.flag"],
+        ..takes("stale-epoch-first", "epoch.new", "sample 1 of a new epoch")
+    },
+    keyed("takes-old-epoch", "epoch.old", "answered it"),
+    takes("takes-too-short", "malformed.too_short", "answered it"),
+    takes("takes-too-long", "malformed.too_long", "answered it"),
+    takes("takes-bad-magic", "malformed.bad_magic", "answered it"),
+    takes("takes-bad-version", "malformed.bad_version", "answered it"),
+    takes(
+        "takes-unknown-kind",
+        "malformed.unknown_kind",
+        "answered it",
+    ),
+    takes("takes-bad-length", "malformed.bad_length", "answered it"),
+    takes("takes-non-finite", "malformed.non_finite", "answered it"),
+    takes(
+        "takes-out-of-range",
+        "malformed.out_of_range",
+        "answered it",
+    ),
+    takes("takes-wrong-kind", "malformed.wrong_kind", "answered it"),
+    keyed(
+        "takes-unauthenticated",
+        "auth.unauthenticated",
+        "answered it",
+    ),
+    takes(
+        "takes-sealed-without-key",
+        "auth.sealed_without_key",
+        "answered it",
+    ),
+    keyed(
+        "answers-replay-elsewhere",
+        "cookie.replay_elsewhere",
+        "from a second address, answered",
+    ),
+    keyed(
+        "migrates-without-cookie",
+        "cookie.migration",
+        "answered at once, without a cookie",
+    ),
+    takes("done-once", "done.repeat", "after FLAG_DONE"),
+    Mutant {
+        stream: true,
+        ..takes(
+            "short-plans",
+            "reference.plan",
+            "before its answer came back",
+        )
+    },
     Mutant {
         fault: "reply-seq-repeats",
         own: "reply.seq",
         detail: "reply seqs not rising",
         downstream: &[],
         keyed: false,
+        stream: false,
     },
     Mutant {
         fault: "zero-processing-time",
@@ -39,6 +141,7 @@ const MUTANTS: [Mutant; 12] = [
         detail: "t3 - t2 is 0",
         downstream: &[],
         keyed: false,
+        stream: false,
     },
     Mutant {
         fault: "answers-twice",
@@ -46,6 +149,7 @@ const MUTANTS: [Mutant; 12] = [
         detail: "a second answer",
         downstream: &["answer.every"],
         keyed: false,
+        stream: false,
     },
     Mutant {
         fault: "no-done",
@@ -53,6 +157,7 @@ const MUTANTS: [Mutant; 12] = [
         detail: "at the goal",
         downstream: &["done.repeat"],
         keyed: false,
+        stream: false,
     },
     Mutant {
         fault: "done-everywhere",
@@ -60,6 +165,7 @@ const MUTANTS: [Mutant; 12] = [
         detail: "FLAG_DONE at the start pose",
         downstream: &[],
         keyed: false,
+        stream: false,
     },
     Mutant {
         fault: "amplifies",
@@ -67,6 +173,7 @@ const MUTANTS: [Mutant; 12] = [
         detail: "samples applying nothing",
         downstream: &[],
         keyed: false,
+        stream: false,
     },
     Mutant {
         fault: "ignores-plant-id",
@@ -74,6 +181,7 @@ const MUTANTS: [Mutant; 12] = [
         detail: "beside plant 1 on one address",
         downstream: &[],
         keyed: false,
+        stream: false,
     },
     Mutant {
         fault: "no-stale-check",
@@ -81,6 +189,7 @@ const MUTANTS: [Mutant; 12] = [
         detail: "answered it",
         downstream: &["duplicate.sample", "stale.seq_jump"],
         keyed: false,
+        stream: false,
     },
     Mutant {
         fault: "refuses-gaps",
@@ -89,6 +198,7 @@ const MUTANTS: [Mutant; 12] = [
         // The session's numbering after the refused sample.
         downstream: &["stale.sample", "duplicate.sample"],
         keyed: false,
+        stream: false,
     },
     Mutant {
         fault: "waits-for-applied",
@@ -96,6 +206,7 @@ const MUTANTS: [Mutant; 12] = [
         detail: "sent back to back were answered as",
         downstream: &[],
         keyed: false,
+        stream: false,
     },
     Mutant {
         fault: "accepts-bad-tag",
@@ -103,6 +214,7 @@ const MUTANTS: [Mutant; 12] = [
         detail: "a flipped tag bit answered",
         downstream: &[],
         keyed: true,
+        stream: false,
     },
     Mutant {
         fault: "no-replay-window",
@@ -110,16 +222,91 @@ const MUTANTS: [Mutant; 12] = [
         detail: "answered it",
         downstream: &["cookie.replay_elsewhere"],
         keyed: true,
+        stream: false,
     },
 ];
 
-const PLANT_MUTANTS: [Mutant; 6] = [
+const PLANT_MUTANTS: [Mutant; 31] = [
+    takes(
+        "reports-rtt-unanswered",
+        "session.start",
+        "before any answer",
+    ),
+    takes(
+        "stamps-at-sampling",
+        "timestamps",
+        "not stamped as the datagram leaves",
+    ),
+    Mutant {
+        // Its round trip, and the late answer to the sample it dropped, which the stale
+        // case sends and which is then not stale.
+        downstream: &["timestamps", "stale.command"],
+        ..takes(
+            "drops-late-commands",
+            "command.applied",
+            "not the answer to",
+        )
+    },
+    Mutant {
+        // A repeated answer answers an older sample.
+        downstream: &["duplicate.command"],
+        ..takes("takes-stale-commands", "stale.command", "released it")
+    },
+    takes(
+        "takes-duplicates",
+        "duplicate.command",
+        "after the repeated answer",
+    ),
+    takes("ignores-echo-time", "echo.mismatch", "released it"),
+    takes("takes-unknown-sample", "echo.unknown_sample", "released it"),
+    takes("ignores-epoch", "epoch.wrong", "released it"),
+    takes("ignores-plant-id", "plant_id.wrong", "released it"),
+    takes("takes-too-short", "malformed.too_short", "released it"),
+    takes("takes-too-long", "malformed.too_long", "released it"),
+    takes("takes-bad-magic", "malformed.bad_magic", "released it"),
+    takes("takes-bad-version", "malformed.bad_version", "released it"),
+    takes(
+        "takes-unknown-kind",
+        "malformed.unknown_kind",
+        "released it",
+    ),
+    takes("takes-bad-length", "malformed.bad_length", "released it"),
+    takes("takes-malformed", "malformed.malformed", "released it"),
+    takes("takes-non-finite", "malformed.non_finite", "released it"),
+    takes(
+        "takes-out-of-range",
+        "malformed.out_of_range",
+        "released it",
+    ),
+    takes("takes-wrong-kind", "malformed.wrong_kind", "released it"),
+    keyed(
+        "takes-unauthenticated",
+        "auth.unauthenticated",
+        "released it",
+    ),
+    keyed("accepts-bad-tag", "auth.bad_tag", "released it"),
+    keyed("no-replay-window", "auth.replay", "released it"),
+    takes(
+        "takes-sealed-without-key",
+        "auth.sealed_without_key",
+        "released it",
+    ),
+    takes("takes-bad-reference", "reference.malformed", "released it"),
+    Mutant {
+        stream: true,
+        ..takes(
+            "ignores-plan",
+            "reference.applied",
+            "not the plan's feed-forward",
+        )
+    },
     Mutant {
         fault: "ignores-done",
         own: "done.stop",
         detail: "after FLAG_DONE",
         downstream: &[],
         keyed: false,
+        stream: false,
     },
     Mutant {
         fault: "header-seq-repeats",
@@ -127,6 +314,7 @@ const PLANT_MUTANTS: [Mutant; 6] = [
         detail: "followed by",
         downstream: &[],
         keyed: false,
+        stream: false,
     },
     Mutant {
         fault: "sample-seq-from-two",
@@ -134,6 +322,7 @@ const PLANT_MUTANTS: [Mutant; 6] = [
         detail: "numbered 2, not 1",
         downstream: &[],
         keyed: false,
+        stream: false,
     },
     Mutant {
         fault: "resend-reuses-sample",
@@ -142,6 +331,7 @@ const PLANT_MUTANTS: [Mutant; 6] = [
         // A sample number repeated under a new header seq.
         downstream: &["header.seq"],
         keyed: false,
+        stream: false,
     },
     Mutant {
         fault: "no-watchdog",
@@ -149,6 +339,7 @@ const PLANT_MUTANTS: [Mutant; 6] = [
         detail: "with no command since",
         downstream: &[],
         keyed: false,
+        stream: false,
     },
     Mutant {
         fault: "samples-every-tick",
@@ -178,6 +369,7 @@ const PLANT_MUTANTS: [Mutant; 6] = [
             "reference.malformed",
         ],
         keyed: false,
+        stream: false,
     },
 ];
 
@@ -198,13 +390,16 @@ fn key_file() -> String {
 }
 
 /// The tester against our plant (with `--fault`), started once the tester listens.
-fn run_plant(fault: Option<&str>, keyed: bool) -> Vec<(String, String, String)> {
+fn run_plant(fault: Option<&str>, keyed: bool, stream: bool) -> Vec<(String, String, String)> {
     let k = key_file();
-    let key: Vec<&str> = if keyed {
+    let mut key: Vec<&str> = if keyed {
         vec!["--key-file", &k]
     } else {
         vec![]
     };
+    if stream {
+        key.extend(["--middleware", "stream"]);
+    }
     let mut child = Command::new(bin("ispace"))
         .args(["conformance", "plant", "--listen", "127.0.0.1:0", "--json"])
         .args(&key)
@@ -244,13 +439,16 @@ fn cases(stdout: &[u8]) -> Vec<(String, String, String)> {
 }
 
 /// Case id -> (result, detail), in the tester's order.
-fn run(fault: Option<&str>, keyed: bool) -> Vec<(String, String, String)> {
+fn run(fault: Option<&str>, keyed: bool, stream: bool) -> Vec<(String, String, String)> {
     let k = key_file();
-    let key: Vec<&str> = if keyed {
+    let mut key: Vec<&str> = if keyed {
         vec!["--key-file", &k]
     } else {
         vec![]
     };
+    if stream {
+        key.extend(["--middleware", "stream"]);
+    }
     let mut args = vec!["--path", "turn90"];
     args.extend(&key);
     if let Some(f) = fault {
@@ -283,15 +481,20 @@ type Cases = Vec<(String, String, String)>;
 
 /// Run the correct peer (unkeyed and keyed) and each mutant, check them, and check (or
 /// write) the table between `markers` in docs/PROTOCOL.md.
-fn matrix(mutants: &[Mutant], run: &dyn Fn(Option<&str>, bool) -> Cases, markers: (&str, &str)) {
+fn matrix(
+    mutants: &[Mutant],
+    run: &dyn Fn(Option<&str>, bool, bool) -> Cases,
+    markers: (&str, &str),
+) {
     let (begin, end) = markers;
-    let correct = run(None, false);
-    let correct_keyed = run(None, true);
+    let correct = run(None, false, false);
+    let correct_keyed = run(None, true, false);
+    let correct_stream = run(None, false, true);
     let ids: Vec<String> = correct.iter().map(|c| c.0.clone()).collect();
     let mut columns: Vec<BTreeMap<String, String>> = Vec::new();
     let mut failures = Vec::new();
     for m in mutants {
-        let r = run(Some(m.fault), m.keyed);
+        let r = run(Some(m.fault), m.keyed, m.stream);
         for (id, result, detail) in &r {
             if result != "fail" {
                 continue;
@@ -312,7 +515,7 @@ fn matrix(mutants: &[Mutant], run: &dyn Fn(Option<&str>, bool) -> Cases, markers
         }
         columns.push(r.into_iter().map(|(id, result, _)| (id, result)).collect());
     }
-    for (id, result, detail) in correct.iter().chain(&correct_keyed) {
+    for (id, result, detail) in correct.iter().chain(&correct_keyed).chain(&correct_stream) {
         if result == "fail" {
             failures.push(format!("the correct peer fails {id}: {detail}"));
         }
@@ -322,7 +525,12 @@ fn matrix(mutants: &[Mutant], run: &dyn Fn(Option<&str>, bool) -> Cases, markers
     // The matrix: pass, FAIL (own case), fail (downstream), n/a.
     let mut t = String::from("| case |");
     for m in mutants {
-        t += &format!(" `{}`{} |", m.fault, if m.keyed { " (keyed)" } else { "" });
+        let setup = match (m.keyed, m.stream) {
+            (true, _) => " (keyed)",
+            (_, true) => " (stream)",
+            _ => "",
+        };
+        t += &format!(" `{}`{setup} |", m.fault);
     }
     t += "\n|---|";
     t += &"---|".repeat(mutants.len());

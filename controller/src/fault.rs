@@ -4,13 +4,17 @@
 //! reply as it leaves ([`Fault::apply`]). Hidden from `--help`: it exists so that a test
 //! can show each conformance case catching its own flaw.
 
+mod checks;
+
+use checks::Check;
 use common::auth::{self, Key, TAG_LEN};
 use common::geom::Pose;
 use common::wire::{
-    self, ControlPacket, DecodeError, Packet, Plan, ReferencePacket, ReferencePoint, FLAG_DONE,
-    MAX_REFERENCE_POINTS,
+    self, ControlPacket, DecodeError, Packet, Plan, ReferencePacket, ReferencePoint, SensorPacket,
+    FLAG_DONE, MAX_REFERENCE_POINTS,
 };
 use std::collections::VecDeque;
+use std::net::SocketAddr;
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
@@ -50,7 +54,70 @@ pub enum Fault {
     /// A gap refused: a sample more than one above the session's last is not answered
     /// (§11.2: after lost answers the next sample is a fresh one, numbered on).
     RefusesGaps,
+    /// The first answer of a session (to sample 1) padded with one zero byte (§6: a
+    /// control packet is 83 bytes).
+    PadsFirstAnswer,
+    /// The header's `send_time_ns` echoed as `echo_sample_time_ns` (§12.1: the sample's
+    /// own `sample_time_ns` is echoed).
+    EchoesSendTime,
+    /// A datagram that repeats the last one byte for byte is answered again (§12.1: a
+    /// sample already answered is dropped).
+    AnswersDuplicates,
+    /// No bound on a forward jump: a sample more than 2^24 above the session's last is
+    /// answered (§12.1).
+    AcceptsFarJumps,
+    /// The first answer in a plant's new epoch carries the epoch before it (the session's
+    /// epoch updated after the answer is built; §10.2: a new epoch is a new session).
+    StaleEpochFirst,
+    /// With a key, a sample of an older epoch taken into the newest one (§10.2: keyed, an
+    /// older epoch is dropped).
+    TakesOldEpoch,
+    /// The §8.1 `too_short` check skipped: the datagram is read as the session's next
+    /// sample (the last sample taken, numbered one on).
+    TakesTooShort,
+    /// The `too_long` check skipped, likewise.
+    TakesTooLong,
+    /// The magic not checked, likewise.
+    TakesBadMagic,
+    /// A future version (3 and above) read as this one, likewise (§7).
+    TakesBadVersion,
+    /// An unknown kind read as a sample, likewise (§7).
+    TakesUnknownKind,
+    /// The length of the kind not checked, likewise.
+    TakesBadLength,
+    /// Non-finite values not checked, likewise (§8.3).
+    TakesNonFinite,
+    /// The plausibility bounds not checked, likewise (§8.3).
+    TakesOutOfRange,
+    /// A packet of the wrong kind (a control or reference packet) read as a sample,
+    /// likewise.
+    TakesWrongKind,
+    /// With a key, a plain (version 1) packet taken as if sealed (§9).
+    TakesUnauthenticated,
+    /// Without a key, a sealed (version 2) packet read with its tag stripped (§9: a
+    /// receiver without a key drops version 2).
+    TakesSealedWithoutKey,
+    /// With a key, a sample the session already took, sent again from a second address,
+    /// answered there (with a cookie reply: §20 drops it whatever its address).
+    AnswersReplayElsewhere,
+    /// With a key, a known session's sample from a new address answered at once, without
+    /// a cookie (§20: the new address is validated first).
+    MigratesWithoutCookie,
+    /// `FLAG_DONE` on the first answer at the goal only (§14: every answer at the goal
+    /// carries it).
+    DoneOnce,
+    /// A sample reporting the round trip of a sample this session never answered
+    /// (`rtt_sample_seq`) dropped (§12.1: a fresh sample is answered, whatever it reports).
+    ChecksReportedRtt,
+    /// A plan cut to its first point, which ends at the sample's instant (§19.4: a plan
+    /// lasts at least the round trip).
+    ShortPlans,
 }
+
+/// The plant id a shadow session answers under: a datagram the correct controller drops
+/// is handed on under it, so the core answers it without touching the real session, and
+/// the answer leaves under the sample's own id.
+const SHADOW: u32 = 1 << 31;
 
 /// What the stateful faults remember (one controller, one tester, one thread).
 struct State {
@@ -64,6 +131,22 @@ struct State {
     answered: Vec<((u32, u64), u64, Instant)>,
     /// (plant id, epoch) -> the last sample seq let through.
     seen: Vec<((u32, u64), u64)>,
+    /// The last datagram that came, and the last sample that decoded.
+    last_bytes: Vec<u8>,
+    last_sample: Option<SensorPacket>,
+    /// Sample seq -> the header's send time of that sample ([`Fault::EchoesSendTime`]).
+    send_times: VecDeque<(u64, u64)>,
+    /// plant id -> (the newest epoch, the last sample seq taken in it, the address).
+    sessions: Vec<(u32, u64, u64, Option<SocketAddr>)>,
+    /// (plant id, epoch, echoed sample seq) of the answers sent.
+    answers: VecDeque<(u32, u64, u64)>,
+    /// (plant id, epoch) of the sessions sent `FLAG_DONE`.
+    done: Vec<(u32, u64)>,
+    /// (plant id, new epoch, its first sample seq) -> the epoch before it.
+    renewed: VecDeque<((u32, u64, u64), u64)>,
+    /// A known session's sample from a new address (being handled now), and the last answer.
+    migrating: Option<SensorPacket>,
+    last_answer: Option<ControlPacket>,
 }
 
 static STATE: Mutex<State> = Mutex::new(State {
@@ -73,6 +156,15 @@ static STATE: Mutex<State> = Mutex::new(State {
     sample_seqs: VecDeque::new(),
     answered: Vec::new(),
     seen: Vec::new(),
+    last_bytes: Vec::new(),
+    last_sample: None,
+    send_times: VecDeque::new(),
+    sessions: Vec::new(),
+    answers: VecDeque::new(),
+    done: Vec::new(),
+    renewed: VecDeque::new(),
+    migrating: None,
+    last_answer: None,
 });
 
 /// Replies remembered for the stateful faults.
@@ -95,9 +187,41 @@ fn push<T>(q: &mut VecDeque<T>, v: T) {
 }
 
 impl Fault {
-    /// The datagram `bytes` as the faulty controller reads it (`None`: as it came).
-    pub fn incoming(self, key: Option<&Key>, bytes: &[u8]) -> Option<Vec<u8>> {
+    /// The receive check this fault skips, if it is one of those.
+    fn skips(self) -> Option<Check> {
+        Some(match self {
+            Fault::TakesTooShort => Check::Class("too_short"),
+            Fault::TakesTooLong => Check::Class("too_long"),
+            Fault::TakesBadMagic => Check::Class("bad_magic"),
+            Fault::TakesBadVersion => Check::Class("bad_version"),
+            Fault::TakesUnknownKind => Check::Class("unknown_kind"),
+            Fault::TakesBadLength => Check::Class("bad_length"),
+            Fault::TakesNonFinite => Check::Class("non_finite"),
+            Fault::TakesOutOfRange => Check::Class("out_of_range"),
+            Fault::TakesWrongKind => Check::Class("wrong_kind"),
+            Fault::TakesUnauthenticated => Check::Unauthenticated,
+            Fault::TakesSealedWithoutKey => Check::SealedWithoutKey,
+            _ => return None,
+        })
+    }
+
+    /// The datagram `bytes` from `from` as the faulty controller reads it (`None`: as it
+    /// came).
+    pub fn incoming(self, key: Option<&Key>, from: SocketAddr, bytes: &[u8]) -> Option<Vec<u8>> {
         let mut st = STATE.lock().unwrap_or_else(|e| e.into_inner());
+        let got = auth::decode_with_cookie(key, bytes);
+        let repeat = st.last_bytes == bytes;
+        st.last_bytes = bytes.to_vec();
+        st.migrating = None;
+        if let Some(check) = self.skips() {
+            let plain = got.as_ref().map(|(p, _)| *p).map_err(|e| *e);
+            if check.fails(key, bytes, &plain) {
+                return check.taken(key, bytes, st.last_sample.as_ref());
+            }
+        }
+        if let Ok((Packet::Sensor(s), _)) = &got {
+            st.last_sample = Some(*s);
+        }
         if self == Fault::AcceptsBadTag {
             let k = key?;
             if auth::decode(Some(k), bytes) != Err(DecodeError::BadTag) {
@@ -107,10 +231,64 @@ impl Fault {
             auth::seal(k, &mut b);
             return Some(b);
         }
-        let (Packet::Sensor(mut s), cookie) = auth::decode_with_cookie(key, bytes).ok()? else {
+        let (Packet::Sensor(mut s), cookie) = got.ok()? else {
             return None;
         };
+        let id = s.header.plant_id;
+        let known = st.sessions.iter().position(|x| x.0 == id);
+        let (epoch, last, addr) = known.map_or((0, 0, None), |i| {
+            let x = st.sessions[i];
+            (x.1, x.2, x.3)
+        });
+        // As the core numbers a session: a new epoch, or a sample above the last within the
+        // largest jump.
+        let within = s.sample_seq <= last + (1 << 24);
+        if s.header.epoch > epoch || (s.header.epoch == epoch && s.sample_seq > last && within) {
+            let keep_addr = addr.or(Some(from));
+            st.sessions.retain(|x| x.0 != id);
+            if st.sessions.len() == DUE {
+                st.sessions.remove(0);
+            }
+            st.sessions
+                .push((id, s.header.epoch, s.sample_seq, keep_addr));
+        }
         match self {
+            Fault::EchoesSendTime => {
+                push(&mut st.send_times, (s.sample_seq, s.header.send_time_ns));
+                return None;
+            }
+            Fault::AnswersDuplicates if repeat => s.header.plant_id |= SHADOW,
+            Fault::AcceptsFarJumps
+                if s.header.epoch == epoch && s.sample_seq > last + (1 << 24) && last > 0 =>
+            {
+                s.header.plant_id |= SHADOW
+            }
+            Fault::StaleEpochFirst if known.is_some() && s.header.epoch > epoch => {
+                let k = (id, s.header.epoch, s.sample_seq);
+                push(&mut st.renewed, (k, epoch));
+                return None;
+            }
+            Fault::TakesOldEpoch if key.is_some() && s.header.epoch < epoch => {
+                s.header.epoch = epoch;
+            }
+            Fault::AnswersReplayElsewhere
+                if addr.is_some_and(|a| a != from)
+                    && st.answers.contains(&(id, s.header.epoch, s.sample_seq)) =>
+            {
+                s.header.plant_id |= SHADOW
+            }
+            Fault::MigratesWithoutCookie if addr.is_some_and(|a| a != from) => {
+                // Whatever cookie it carries (another address's): the reply it gets now.
+                st.migrating = Some(s);
+                return None;
+            }
+            Fault::ChecksReportedRtt if s.rtt_sample_seq != 0 => {
+                let asked = (id, s.header.epoch, s.rtt_sample_seq);
+                if !st.answers.contains(&asked) {
+                    return Some(Vec::new());
+                }
+                return None;
+            }
             Fault::IgnoresPlantId => {
                 let first = *st.first_plant_id.get_or_insert(s.header.plant_id);
                 push(
@@ -160,6 +338,11 @@ impl Fault {
             }
             _ => return None,
         }
+        let cookie = if s.header.plant_id & SHADOW != 0 {
+            None
+        } else {
+            cookie
+        };
         Some(sealed(key, &Packet::Sensor(s), cookie.as_ref()))
     }
 
@@ -170,13 +353,78 @@ impl Fault {
             return Some(pkt.clone());
         }
 
+        if self == Fault::MigratesWithoutCookie && common::cookie::is_reply(pkt) {
+            // The cookie reply replaced by the answer the session would send.
+            let mut st = STATE.lock().unwrap_or_else(|e| e.into_inner());
+            if let (Some(s), Some(mut c)) = (st.migrating.take(), st.last_answer) {
+                c.header.plant_id = s.header.plant_id;
+                c.header.epoch = s.header.epoch;
+                c.header.seq += 1;
+                c.echo_sample_seq = s.sample_seq;
+                c.echo_sample_time_ns = s.sample_time_ns;
+                c.flags = 0;
+                *pkt = sealed(key, &Packet::Control(c), None);
+            }
+            return None;
+        }
         let mut p = auth::decode(key, pkt).ok()?;
+        if let (Fault::ShortPlans, Packet::Reference(r)) = (self, &mut p) {
+            let mut plan = Plan::new(r.plan.start_ns, r.plan.spacing_ns);
+            if let Some(first) = r.plan.points().first() {
+                plan.push(*first);
+            }
+            r.plan = plan;
+        }
         let answer: &mut ControlPacket = match &mut p {
             Packet::Control(c) => c,
             Packet::Reference(r) => &mut r.answer,
             Packet::Sensor(_) => return None,
         };
+        answer.header.plant_id &= !SHADOW;
+        {
+            let mut st = STATE.lock().unwrap_or_else(|e| e.into_inner());
+            let a = (
+                answer.header.plant_id,
+                answer.header.epoch,
+                answer.echo_sample_seq,
+            );
+            push(&mut st.answers, a);
+            st.last_answer = Some(*answer);
+        }
+        let mut pad = false;
         match self {
+            Fault::PadsFirstAnswer => pad = answer.echo_sample_seq == 1,
+            Fault::StaleEpochFirst => {
+                let mut st = STATE.lock().unwrap_or_else(|e| e.into_inner());
+                let k = (
+                    answer.header.plant_id,
+                    answer.header.epoch,
+                    answer.echo_sample_seq,
+                );
+                if let Some(i) = st.renewed.iter().position(|r| r.0 == k) {
+                    answer.header.epoch = st.renewed[i].1;
+                    st.renewed.remove(i);
+                }
+            }
+            Fault::EchoesSendTime => {
+                let st = STATE.lock().unwrap_or_else(|e| e.into_inner());
+                let echo = answer.echo_sample_seq;
+                if let Some(t) = st.send_times.iter().rev().find(|t| t.0 == echo) {
+                    answer.echo_sample_time_ns = t.1;
+                }
+            }
+            Fault::DoneOnce if answer.flags & FLAG_DONE != 0 => {
+                let mut st = STATE.lock().unwrap_or_else(|e| e.into_inner());
+                let id = (answer.header.plant_id, answer.header.epoch);
+                if st.done.contains(&id) {
+                    answer.flags &= !FLAG_DONE;
+                } else {
+                    if st.done.len() == DUE {
+                        st.done.remove(0);
+                    }
+                    st.done.push(id);
+                }
+            }
             Fault::ReplySeqRepeats => answer.header.seq = 1,
             Fault::ZeroProcessingTime => {
                 answer.ctrl_send_ns = answer.ctrl_recv_ns;
@@ -220,15 +468,15 @@ impl Fault {
                 st.answered
                     .push((id, answer.echo_sample_seq, Instant::now()));
             }
-            Fault::AnswersTwice
-            | Fault::AcceptsBadTag
-            | Fault::NoReplayWindow
-            | Fault::RefusesGaps => {}
+            _ => {}
         }
         pkt.clear();
         wire::encode(&p, pkt);
         if let Some(k) = key {
             auth::seal(k, pkt);
+        }
+        if pad {
+            pkt.push(0);
         }
         None
     }

@@ -267,7 +267,7 @@ fn serve(
             match d.from {
                 Some(from) => {
                     let arrived = shell::clock::arrival(t_rx, rt_rx, d.stamp_ns);
-                    let faulty = opts_fault.and_then(|f| f.incoming(key.as_deref(), d.bytes));
+                    let faulty = opts_fault.and_then(|f| f.incoming(key.as_deref(), from, d.bytes));
                     core.handle_datagram(
                         arrived.min(clock.now()),
                         from,

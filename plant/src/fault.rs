@@ -3,9 +3,13 @@
 //! flaw, applied at its socket. Hidden from `--help`: it exists so that a test can show
 //! each conformance case catching its own flaw. Set once, by `main`, before the run.
 
+mod taken;
+
 use common::auth::{self, Key};
 use common::wire::{self, Packet, FLAG_DONE};
-use std::sync::OnceLock;
+use std::sync::{Mutex, OnceLock};
+use std::time::{Duration, Instant};
+use taken::{Seen, Skip};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum Fault {
@@ -25,7 +29,101 @@ pub enum Fault {
     /// A resend repeats the unanswered sample's number and time (§11.2: a resend is a
     /// fresh sample); an answer to them is read as answering the resend.
     ResendReusesSample,
+    /// Samples sent before any command arrived report their own number as
+    /// `rtt_sample_seq` (§11.1: nothing is reported before the first answer).
+    ReportsRttUnanswered,
+    /// `send_time_ns` written as `sample_time_ns`, not as the datagram leaves (§13).
+    StampsAtSampling,
+    /// A command arriving more than 15 ms after its sample left is dropped as late
+    /// (§11.3: the answer to the outstanding sample is taken whenever it comes).
+    DropsLateCommands,
+    /// An answer to an older sample taken as answering the outstanding one (§11.3).
+    TakesStaleCommands,
+    /// A datagram repeating the last one byte for byte taken again (§11.3).
+    TakesDuplicates,
+    /// The echoed sample time not compared (§11.3).
+    IgnoresEchoTime,
+    /// An answer echoing a sample above the last sent taken as answering it (§11.3).
+    TakesUnknownSample,
+    /// An answer of another epoch taken (§10.1).
+    IgnoresEpoch,
+    /// An answer to another plant id taken (§10.1).
+    IgnoresPlantId,
+    /// The §8.1 `too_short` check skipped: the datagram is read as an answer to the
+    /// outstanding sample with the last command's speeds.
+    TakesTooShort,
+    /// The `too_long` check skipped, likewise.
+    TakesTooLong,
+    /// The magic not checked, likewise.
+    TakesBadMagic,
+    /// A future version (3 and above) read as this one, likewise (§7).
+    TakesBadVersion,
+    /// An unknown kind read as a command, likewise (§7).
+    TakesUnknownKind,
+    /// The length of the kind not checked, likewise.
+    TakesBadLength,
+    /// Reserved flag bits not checked, likewise.
+    TakesMalformed,
+    /// Non-finite values not checked, likewise (§8.3).
+    TakesNonFinite,
+    /// The plausibility bounds not checked, likewise (§8.3).
+    TakesOutOfRange,
+    /// A sensor packet read as a command, likewise.
+    TakesWrongKind,
+    /// With a key, a plain (version 1) packet taken as if sealed (§9).
+    TakesUnauthenticated,
+    /// With a key, a wrong tag ignored (§9.2).
+    AcceptsBadTag,
+    /// With a key, no replay window: every sealed command renumbered above the last (§9.3).
+    NoReplayWindow,
+    /// Without a key, a sealed (version 2) packet read with its tag stripped (§9).
+    TakesSealedWithoutKey,
+    /// A reference packet that fails §19.2 read as an answer, likewise (§19.2).
+    TakesBadReference,
+    /// A reference packet's plan ignored: only its command for now applied (§19.3).
+    IgnoresPlan,
 }
+
+impl Fault {
+    /// The check this fault skips, if it is one of those ([`taken`]).
+    fn skips(self) -> Option<Skip> {
+        Some(match self {
+            Fault::TakesStaleCommands => Skip::Stale,
+            Fault::TakesDuplicates => Skip::Duplicate,
+            Fault::IgnoresEchoTime => Skip::EchoTime,
+            Fault::TakesUnknownSample => Skip::UnknownSample,
+            Fault::IgnoresEpoch => Skip::Epoch,
+            Fault::IgnoresPlantId => Skip::PlantId,
+            Fault::TakesTooShort => Skip::Class("too_short"),
+            Fault::TakesTooLong => Skip::Class("too_long"),
+            Fault::TakesBadMagic => Skip::Class("bad_magic"),
+            Fault::TakesBadVersion => Skip::Class("bad_version"),
+            Fault::TakesUnknownKind => Skip::Class("unknown_kind"),
+            Fault::TakesBadLength => Skip::Class("bad_length"),
+            Fault::TakesMalformed => Skip::Class("malformed"),
+            Fault::TakesNonFinite => Skip::Class("non_finite"),
+            Fault::TakesOutOfRange => Skip::Class("out_of_range"),
+            Fault::TakesWrongKind => Skip::Class("wrong_kind"),
+            Fault::TakesUnauthenticated => Skip::Unauthenticated,
+            Fault::AcceptsBadTag => Skip::BadTag,
+            Fault::NoReplayWindow => Skip::Replay,
+            Fault::TakesSealedWithoutKey => Skip::SealedWithoutKey,
+            Fault::TakesBadReference => Skip::Reference,
+            _ => return None,
+        })
+    }
+}
+
+/// What the plant sent and took last, and when its last sample left.
+static SEEN: Mutex<(Seen, Option<Instant>)> = Mutex::new((
+    Seen {
+        out: None,
+        cmd: None,
+        bytes: Vec::new(),
+        renumbered: 0,
+    },
+    None,
+));
 
 /// What [`Fault::ResendReusesSample`] remembers: the last sample out, as numbered by the
 /// plant and as sent, and the newest sample an answer echoed.
@@ -83,6 +181,32 @@ fn reencode(key: Option<&Key>, p: &Packet) -> Vec<u8> {
 /// A datagram from the controller as the faulty plant reads it (`None`: as it came).
 pub fn incoming(key: Option<&Key>, bytes: &[u8]) -> Option<Vec<u8>> {
     let f = *FAULT.get()?;
+    let got = auth::decode(key, bytes);
+    {
+        let mut seen = SEEN.lock().unwrap_or_else(|e| e.into_inner());
+        let (s, out_at) = &mut *seen;
+        let taken = f.skips().and_then(|k| s.taken(k, key, bytes, &got));
+        s.bytes = bytes.to_vec();
+        if let Ok(Packet::Control(c)) = &got {
+            s.cmd = Some(*c);
+        }
+        if taken.is_some() {
+            return taken;
+        }
+        match (f, &got) {
+            (Fault::DropsLateCommands, Ok(Packet::Control(c))) => {
+                let late = out_at.is_some_and(|t| t.elapsed() > Duration::from_millis(15));
+                if late && s.out.is_some_and(|o| o.sample_seq == c.echo_sample_seq) {
+                    // Not handed on: the core drops it as too short.
+                    return Some(Vec::new());
+                }
+            }
+            (Fault::IgnoresPlan, Ok(Packet::Reference(r))) => {
+                return Some(reencode(key, &Packet::Control(r.answer)));
+            }
+            _ => {}
+        }
+    }
     if !matches!(
         f,
         Fault::IgnoresDone | Fault::SampleSeqFromTwo | Fault::ResendReusesSample
@@ -115,13 +239,27 @@ pub fn incoming(key: Option<&Key>, bytes: &[u8]) -> Option<Vec<u8>> {
 /// A sample (stamped, sealed with `key` if any) as the faulty plant sends it.
 pub fn outgoing(key: Option<&Key>, pkt: &mut Vec<u8>) {
     let f = FAULT.get();
-    if !matches!(
-        f,
-        Some(Fault::HeaderSeqRepeats | Fault::SampleSeqFromTwo | Fault::ResendReusesSample)
-    ) {
+    if f.is_none() {
         return;
     }
-    if let Ok(Packet::Sensor(mut s)) = auth::decode(key, pkt) {
+    if let (
+        Some(Fault::ReportsRttUnanswered | Fault::StampsAtSampling),
+        Ok(Packet::Sensor(mut s)),
+    ) = (f, auth::decode(key, pkt))
+    {
+        let seen = SEEN.lock().unwrap_or_else(|e| e.into_inner());
+        if f == Some(&Fault::StampsAtSampling) {
+            s.header.send_time_ns = s.sample_time_ns;
+        } else if seen.0.cmd.is_none() {
+            s.rtt_sample_seq = s.sample_seq;
+        }
+        *pkt = reencode(key, &Packet::Sensor(s));
+    }
+    let renumbers = matches!(
+        f,
+        Some(Fault::HeaderSeqRepeats | Fault::SampleSeqFromTwo | Fault::ResendReusesSample)
+    );
+    if let (true, Ok(Packet::Sensor(mut s))) = (renumbers, auth::decode(key, pkt)) {
         match f {
             Some(Fault::HeaderSeqRepeats) => s.header.seq = 1,
             Some(Fault::ResendReusesSample) => {
@@ -150,5 +288,10 @@ pub fn outgoing(key: Option<&Key>, pkt: &mut Vec<u8>) {
             }
         }
         *pkt = reencode(key, &Packet::Sensor(s));
+    }
+    if let Ok(Packet::Sensor(s)) = auth::decode(key, pkt) {
+        let mut seen = SEEN.lock().unwrap_or_else(|e| e.into_inner());
+        seen.0.out = Some(s);
+        seen.1 = Some(Instant::now());
     }
 }

@@ -42,6 +42,11 @@ pub(super) struct Plant {
     /// The sample the last answer applied answered, and its command: reported in the
     /// next samples as a plant does (§11.1), which validates the address (§12.3).
     pub applied: (u64, Command),
+    /// The length of the last datagram that came back, as received.
+    pub last_len: Option<usize>,
+    /// The last answer that did not echo its sample (the cases reading timestamps and
+    /// reply numbers still look at it).
+    pub unechoed: Option<Exchange>,
 }
 
 /// After this many unanswered samples in a row the controller is taken to have stopped,
@@ -91,6 +96,7 @@ impl Plant {
         p: &SensorPacket,
         bytes: Vec<u8>,
     ) -> Result<Exchange, String> {
+        self.unechoed = None;
         self.link.drain();
         let mut sent_at = self.link.send_bytes(&bytes);
         if self.unanswered >= GIVE_UP {
@@ -116,6 +122,7 @@ impl Plant {
             ));
         };
         self.unanswered = 0;
+        self.last_len = Some(got.len());
         self.link.saw_round_trip(at - sent_at);
         // A reference packet (a controller running `stream`) answers like a control packet.
         let (answer, reference) = match self.link.open(&got) {
@@ -130,18 +137,22 @@ impl Plant {
                 ))
             }
         };
-        echoes(p, &answer)?;
-        if answer.echo_sample_seq > self.applied.0 {
-            self.applied = (answer.echo_sample_seq, answer.cmd);
-        }
-        Ok(Exchange {
+        let x = Exchange {
             sent: *p,
             sent_at,
             answer,
             reference,
             answered_at: at,
             bytes: got.len(),
-        })
+        };
+        if let Err(e) = echoes(p, &answer) {
+            self.unechoed = Some(x);
+            return Err(e);
+        }
+        if answer.echo_sample_seq > self.applied.0 {
+            self.applied = (answer.echo_sample_seq, answer.cmd);
+        }
+        Ok(x)
     }
 
     pub(super) fn ask(&mut self, p: &SensorPacket) -> Result<Exchange, String> {
@@ -263,6 +274,8 @@ pub fn run(link: Link, path: &Path, goal_radius: f64, middleware: MiddlewareKind
         start: path.start_pose(),
         unanswered: 0,
         applied: (0, Command::STOP),
+        last_len: None,
+        unechoed: None,
     };
     r.check("vectors", s::VECTORS, cases::vectors(&mut p));
 
@@ -272,9 +285,26 @@ pub fn run(link: Link, path: &Path, goal_radius: f64, middleware: MiddlewareKind
     let first = p.next();
     let mut ex = Vec::new();
     r.check("session.start", s::SESSIONS, {
-        p.ask(&first).and_then(|x| {
-            // The length received, against the length its kind has (§6, §19.1).
-            let tag = if p.link.keyed() { 32 } else { 0 };
+        // The length received, against the length its kind has (§6, §19.1), read before
+        // the answer is decoded.
+        let tag = if p.link.keyed() { 32 } else { 0 };
+        p.last_len = None;
+        let asked = p.ask(&first).map_err(|e| match p.last_len {
+            Some(n)
+                if n != wire::CONTROL_LEN + tag
+                    && n.checked_sub(tag)
+                        .and_then(wire::reference_points)
+                        .is_none() =>
+            {
+                format!(
+                    "answer of {n} bytes received, a control packet has {}, a reference \
+                     packet 97 + 20 n: {e}",
+                    wire::CONTROL_LEN + tag
+                )
+            }
+            _ => e,
+        });
+        asked.and_then(|x| {
             let (kind, want) = match &x.reference {
                 None => ("control", wire::CONTROL_LEN + tag),
                 Some(r) => (
@@ -298,12 +328,19 @@ pub fn run(link: Link, path: &Path, goal_radius: f64, middleware: MiddlewareKind
     r.check("answer.echo", s::ANSWER, {
         let mut res = Ok(());
         for _ in 0..5 {
-            let q = p.next();
+            // Taken a microsecond before it is sent, as a plant's reading may be: the echo
+            // is the sample's time, not the header's send time.
+            let mut q = p.next();
+            q.sample_time_ns = q.header.send_time_ns.saturating_sub(1_000).max(1);
             match p.ask(&q) {
                 Ok(x) => ex.push(x),
                 Err(e) => {
-                    res = Err(e);
-                    break;
+                    // An answer that does not echo is still an answer: the cases below
+                    // read its numbers and times; every sample is asked.
+                    ex.extend(p.unechoed.take());
+                    if res.is_ok() {
+                        res = Err(e);
+                    }
                 }
             }
         }
@@ -405,6 +442,7 @@ pub fn run(link: Link, path: &Path, goal_radius: f64, middleware: MiddlewareKind
         let q = p.next();
         p.ask(&q)
             .map(|_| format!("sample 1 of a new epoch {e2} answered in that epoch"))
+            .map_err(|e| format!("sample 1 of a new epoch {e2}: {e}"))
     });
     r.check("epoch.old", s::SESSIONS, {
         p.epoch = e1;

@@ -36,7 +36,9 @@ pub(super) fn vectors(p: &mut Plant) -> Result<String, String> {
     if let Some(k) = p.link.key() {
         common::auth::seal(k, &mut bytes);
     }
-    let x = p.ask_bytes(&example_sensor(), bytes)?;
+    let x = p
+        .ask_bytes(&example_sensor(), bytes)
+        .map_err(|e| format!("the sensor vector of §17 sent: {e}"))?;
     Ok(format!(
         "codec gives the 3 vectors; the sensor vector answered (reply seq {}, v {:.3})",
         x.answer.header.seq, x.answer.cmd.v

@@ -135,19 +135,28 @@ impl Controller {
         self.link.send_bytes(bad);
         let n = self.sample(SAMPLE_WAIT)?;
         let (seq, cmd) = (n.p.applied_sample_seq, n.p.applied);
-        if spacing(&m, &n) < MIN_RESEND {
-            return Err(format!(
+        let took = if spacing(&m, &n) < MIN_RESEND {
+            Some(format!(
                 "sample {} came {} after the outstanding {}: something released it",
                 n.p.sample_seq,
                 ms(spacing(&m, &n)),
                 m.p.sample_seq
-            ));
-        }
-        if seq != m.p.applied_sample_seq || same(cmd, BAD) {
-            return Err(format!(
+            ))
+        } else if seq != m.p.applied_sample_seq || same(cmd, BAD) {
+            Some(format!(
                 "took it: sample {} applies the answer to {seq} ({}, {})",
                 n.p.sample_seq, cmd.v, cmd.omega
-            ));
+            ))
+        } else {
+            None
+        };
+        if let Some(e) = took {
+            // The genuine answer all the same, so that the next case starts from a command
+            // the plant was meant to take, not from the one it should have refused.
+            let g = self.answer(&n, good, 0);
+            self.send(&g);
+            let _ = self.until_applied(&n, good);
+            return Err(e);
         }
         let g = self.answer(&n, good, 0);
         self.send(&g);
