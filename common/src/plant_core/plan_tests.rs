@@ -181,3 +181,23 @@ fn a_plant_not_tracking_plans_applies_the_command() {
     assert!(p.plan().is_none());
     assert_eq!(p.robot().command(), Command::new(0.1, 0.0));
 }
+
+/// §19.3: a reference packet with `FLAG_DONE` is applied as any command with it: the run
+/// ends with the robot stopped, and its plan is not tracked.
+#[test]
+fn a_reference_packet_with_flag_done_ends_the_run_and_drops_its_plan() {
+    let mut p = plant(true, 10.0);
+    let start = p.path().start_pose();
+    let s = run_until(&mut p, 0.0).unwrap();
+    let done = bytes(&Packet::Reference(ReferencePacket {
+        answer: answer_to(&s, Command::new(0.1, 0.0), crate::wire::FLAG_DONE),
+        plan: arc(start, 0.3, 0.0, 2.0),
+    }));
+    assert!(p.handle_datagram(0.1, &done));
+    assert!(p.plan().is_none());
+    assert_eq!(p.robot().command(), Command::STOP);
+    let f = p.finished().expect("the run ended");
+    assert_eq!(f.why, FinishReason::ControllerDone);
+    run_until(&mut p, 0.5);
+    assert!(p.poll_transmit().is_none(), "a sample after FLAG_DONE");
+}
