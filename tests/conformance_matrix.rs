@@ -25,6 +25,8 @@ struct Mutant {
     keyed: bool,
     /// Run with `--middleware stream` (both ends): the reference packet's cases apply.
     stream: bool,
+    /// Run with `--loop periodic` (both ends): the periodic loop's cases apply.
+    periodic: bool,
 }
 
 /// A mutant caught by a datagram its flaw takes: the case's own "answered it" (controller)
@@ -38,6 +40,7 @@ const fn takes(fault: &'static str, own: &'static str, detail: &'static str) -> 
         downstream: &[],
         keyed: false,
         stream: false,
+        periodic: false,
     }
 }
 
@@ -134,6 +137,7 @@ const MUTANTS: [Mutant; 34] = [
         downstream: &[],
         keyed: false,
         stream: false,
+        periodic: false,
     },
     Mutant {
         fault: "zero-processing-time",
@@ -142,6 +146,7 @@ const MUTANTS: [Mutant; 34] = [
         downstream: &[],
         keyed: false,
         stream: false,
+        periodic: false,
     },
     Mutant {
         fault: "answers-twice",
@@ -150,6 +155,7 @@ const MUTANTS: [Mutant; 34] = [
         downstream: &["answer.every"],
         keyed: false,
         stream: false,
+        periodic: false,
     },
     Mutant {
         fault: "no-done",
@@ -158,6 +164,7 @@ const MUTANTS: [Mutant; 34] = [
         downstream: &["done.repeat"],
         keyed: false,
         stream: false,
+        periodic: false,
     },
     Mutant {
         fault: "done-everywhere",
@@ -166,6 +173,7 @@ const MUTANTS: [Mutant; 34] = [
         downstream: &[],
         keyed: false,
         stream: false,
+        periodic: false,
     },
     Mutant {
         fault: "amplifies",
@@ -174,6 +182,7 @@ const MUTANTS: [Mutant; 34] = [
         downstream: &[],
         keyed: false,
         stream: false,
+        periodic: false,
     },
     Mutant {
         fault: "ignores-plant-id",
@@ -182,6 +191,7 @@ const MUTANTS: [Mutant; 34] = [
         downstream: &[],
         keyed: false,
         stream: false,
+        periodic: false,
     },
     Mutant {
         fault: "no-stale-check",
@@ -190,6 +200,7 @@ const MUTANTS: [Mutant; 34] = [
         downstream: &["duplicate.sample", "stale.seq_jump"],
         keyed: false,
         stream: false,
+        periodic: false,
     },
     Mutant {
         fault: "refuses-gaps",
@@ -199,6 +210,7 @@ const MUTANTS: [Mutant; 34] = [
         downstream: &["stale.sample", "duplicate.sample"],
         keyed: false,
         stream: false,
+        periodic: false,
     },
     Mutant {
         fault: "waits-for-applied",
@@ -207,6 +219,7 @@ const MUTANTS: [Mutant; 34] = [
         downstream: &[],
         keyed: false,
         stream: false,
+        periodic: false,
     },
     Mutant {
         fault: "accepts-bad-tag",
@@ -215,6 +228,7 @@ const MUTANTS: [Mutant; 34] = [
         downstream: &[],
         keyed: true,
         stream: false,
+        periodic: false,
     },
     Mutant {
         fault: "no-replay-window",
@@ -223,10 +237,11 @@ const MUTANTS: [Mutant; 34] = [
         downstream: &["cookie.replay_elsewhere"],
         keyed: true,
         stream: false,
+        periodic: false,
     },
 ];
 
-const PLANT_MUTANTS: [Mutant; 31] = [
+const PLANT_MUTANTS: [Mutant; 32] = [
     takes(
         "reports-rtt-unanswered",
         "session.start",
@@ -301,12 +316,21 @@ const PLANT_MUTANTS: [Mutant; 31] = [
         )
     },
     Mutant {
+        periodic: true,
+        ..takes(
+            "waits-for-answers",
+            "periodic.sampling",
+            "with no answer between",
+        )
+    },
+    Mutant {
         fault: "ignores-done",
         own: "done.stop",
         detail: "after FLAG_DONE",
         downstream: &[],
         keyed: false,
         stream: false,
+        periodic: false,
     },
     Mutant {
         fault: "header-seq-repeats",
@@ -315,6 +339,7 @@ const PLANT_MUTANTS: [Mutant; 31] = [
         downstream: &[],
         keyed: false,
         stream: false,
+        periodic: false,
     },
     Mutant {
         fault: "sample-seq-from-two",
@@ -323,6 +348,7 @@ const PLANT_MUTANTS: [Mutant; 31] = [
         downstream: &[],
         keyed: false,
         stream: false,
+        periodic: false,
     },
     Mutant {
         fault: "resend-reuses-sample",
@@ -332,6 +358,7 @@ const PLANT_MUTANTS: [Mutant; 31] = [
         downstream: &["header.seq"],
         keyed: false,
         stream: false,
+        periodic: false,
     },
     Mutant {
         fault: "no-watchdog",
@@ -340,6 +367,7 @@ const PLANT_MUTANTS: [Mutant; 31] = [
         downstream: &[],
         keyed: false,
         stream: false,
+        periodic: false,
     },
     Mutant {
         fault: "samples-every-tick",
@@ -370,6 +398,7 @@ const PLANT_MUTANTS: [Mutant; 31] = [
         ],
         keyed: false,
         stream: false,
+        periodic: false,
     },
 ];
 
@@ -390,7 +419,12 @@ fn key_file() -> String {
 }
 
 /// The tester against our plant (with `--fault`), started once the tester listens.
-fn run_plant(fault: Option<&str>, keyed: bool, stream: bool) -> Vec<(String, String, String)> {
+fn run_plant(fault: Option<&str>, setup: Setup) -> Vec<(String, String, String)> {
+    let Setup {
+        keyed,
+        stream,
+        periodic,
+    } = setup;
     let k = key_file();
     let mut key: Vec<&str> = if keyed {
         vec!["--key-file", &k]
@@ -399,6 +433,9 @@ fn run_plant(fault: Option<&str>, keyed: bool, stream: bool) -> Vec<(String, Str
     };
     if stream {
         key.extend(["--middleware", "stream"]);
+    }
+    if periodic {
+        key.extend(["--loop", "periodic"]);
     }
     let mut child = Command::new(bin("ispace"))
         .args(["conformance", "plant", "--listen", "127.0.0.1:0", "--json"])
@@ -439,7 +476,12 @@ fn cases(stdout: &[u8]) -> Vec<(String, String, String)> {
 }
 
 /// Case id -> (result, detail), in the tester's order.
-fn run(fault: Option<&str>, keyed: bool, stream: bool) -> Vec<(String, String, String)> {
+fn run(fault: Option<&str>, setup: Setup) -> Vec<(String, String, String)> {
+    let Setup {
+        keyed,
+        stream,
+        periodic,
+    } = setup;
     let k = key_file();
     let mut key: Vec<&str> = if keyed {
         vec!["--key-file", &k]
@@ -448,6 +490,9 @@ fn run(fault: Option<&str>, keyed: bool, stream: bool) -> Vec<(String, String, S
     };
     if stream {
         key.extend(["--middleware", "stream"]);
+    }
+    if periodic {
+        key.extend(["--loop", "periodic"]);
     }
     let mut args = vec!["--path", "turn90"];
     args.extend(&key);
@@ -481,20 +526,30 @@ type Cases = Vec<(String, String, String)>;
 
 /// Run the correct peer (unkeyed and keyed) and each mutant, check them, and check (or
 /// write) the table between `markers` in docs/PROTOCOL.md.
-fn matrix(
-    mutants: &[Mutant],
-    run: &dyn Fn(Option<&str>, bool, bool) -> Cases,
-    markers: (&str, &str),
-) {
+/// How a run is set up: with a key, with `stream`, in the periodic loop.
+#[derive(Clone, Copy, Default)]
+struct Setup {
+    keyed: bool,
+    stream: bool,
+    periodic: bool,
+}
+
+fn matrix(mutants: &[Mutant], run: &dyn Fn(Option<&str>, Setup) -> Cases, markers: (&str, &str)) {
     let (begin, end) = markers;
-    let correct = run(None, false, false);
-    let correct_keyed = run(None, true, false);
-    let correct_stream = run(None, false, true);
+    let setup = |keyed, stream, periodic| Setup {
+        keyed,
+        stream,
+        periodic,
+    };
+    let correct = run(None, Setup::default());
+    let correct_keyed = run(None, setup(true, false, false));
+    let correct_stream = run(None, setup(false, true, false));
+    let correct_periodic = run(None, setup(false, false, true));
     let ids: Vec<String> = correct.iter().map(|c| c.0.clone()).collect();
     let mut columns: Vec<BTreeMap<String, String>> = Vec::new();
     let mut failures = Vec::new();
     for m in mutants {
-        let r = run(Some(m.fault), m.keyed, m.stream);
+        let r = run(Some(m.fault), setup(m.keyed, m.stream, m.periodic));
         for (id, result, detail) in &r {
             if result != "fail" {
                 continue;
@@ -515,7 +570,8 @@ fn matrix(
         }
         columns.push(r.into_iter().map(|(id, result, _)| (id, result)).collect());
     }
-    for (id, result, detail) in correct.iter().chain(&correct_keyed).chain(&correct_stream) {
+    let correct_runs = [&correct_keyed, &correct_stream, &correct_periodic];
+    for (id, result, detail) in correct.iter().chain(correct_runs.into_iter().flatten()) {
         if result == "fail" {
             failures.push(format!("the correct peer fails {id}: {detail}"));
         }
@@ -525,9 +581,10 @@ fn matrix(
     // The matrix: pass, FAIL (own case), fail (downstream), n/a.
     let mut t = String::from("| case |");
     for m in mutants {
-        let setup = match (m.keyed, m.stream) {
-            (true, _) => " (keyed)",
-            (_, true) => " (stream)",
+        let setup = match (m.keyed, m.stream, m.periodic) {
+            (true, _, _) => " (keyed)",
+            (_, true, _) => " (stream)",
+            (_, _, true) => " (periodic)",
             _ => "",
         };
         t += &format!(" `{}`{setup} |", m.fault);

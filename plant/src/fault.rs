@@ -82,6 +82,9 @@ pub enum Fault {
     TakesBadReference,
     /// A reference packet's plan ignored: only its command for now applied (§19.3).
     IgnoresPlan,
+    /// The stop-and-wait loop run when configured for the periodic one (§11.5: a sample
+    /// every tick, answered or not).
+    WaitsForAnswers,
 }
 
 impl Fault {
@@ -158,6 +161,7 @@ pub fn configure(cfg: &mut common::plant_core::PlantConfig) {
         // Longer than any run: never fires.
         Some(Fault::NoWatchdog) => cfg.watchdog = 1e6,
         Some(Fault::SamplesEveryTick) => cfg.loop_mode = common::plant_core::LoopMode::Periodic,
+        Some(Fault::WaitsForAnswers) => cfg.loop_mode = common::plant_core::LoopMode::StopAndWait,
         _ => {}
     }
 }

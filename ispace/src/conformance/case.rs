@@ -24,6 +24,7 @@ pub mod section {
     pub const VECTORS: &str = "PROTOCOL.md §17 Test vectors";
     pub const REFERENCE: &str = "PROTOCOL.md §19 Reference packet";
     pub const LOOP: &str = "PROTOCOL.md §2 The loop";
+    pub const LOOP_PERIODIC: &str = "PROTOCOL.md §11.5 The loop: stop-and-wait or periodic";
     pub const COOKIE: &str = "PROTOCOL.md §20 Address validation";
 }
 

@@ -98,12 +98,15 @@ fn plant(id: &str) -> &'static str {
         "epoch.wrong" => "an answer of another epoch refused",
         "plant_id.wrong" => "an answer for another plant id refused",
         "reference.applied" => "with stream, a plan answering its sample tracked and applied",
-        "reference.malformed" => "with stream, malformed reference packets refused",
+        "reference.malformed" => "malformed reference packets refused, by every plant",
         "header.seq" => "the header seq of the plant's datagrams rising",
         "done.stop" => {
             "fresh samples up to FLAG_DONE; after it, the robot stopped and no more samples"
         }
         "sample_seq.first" => "the epoch's first sample numbered 1",
+        "periodic.sampling" => {
+            "periodic loop: unanswered, a sample every tick, numbered on, applying nothing"
+        }
         "watchdog" => {
             "with no command for the watchdog time, the robot stopped while sampling goes on"
         }
@@ -152,6 +155,9 @@ mod tests {
             "reference.malformed",
             "header.seq",
             "done.stop",
+            "sample_seq.first",
+            "watchdog",
+            "periodic.sampling",
         ];
         let shared = [
             "reachable",

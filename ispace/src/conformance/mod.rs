@@ -25,6 +25,7 @@ mod plant_reference;
 
 use anyhow::Context;
 use clap::{Args, Subcommand};
+use common::plant_core::LoopMode;
 use common::scenario::MiddlewareKind;
 use shell::cli::ScenarioArgs;
 use shell::exit::config_err;
@@ -66,6 +67,14 @@ pub struct Common {
     /// [default: gsm].
     #[arg(long, value_parser = |s: &str| s.parse::<MiddlewareKind>().map_err(|e| e.to_string()))]
     pub middleware: Option<MiddlewareKind>,
+    /// The loop the peer runs (docs/PROTOCOL.md §11.5): the plant tester checks a periodic
+    /// plant's samples and commands by the periodic loop's rules [default: stop-and-wait].
+    #[arg(long = "loop", value_parser = |s: &str| s.parse::<LoopMode>())]
+    pub loop_mode: Option<LoopMode>,
+    /// The plant's sampling period (s), for the periodic loop's sampling case
+    /// [default: 0.01].
+    #[arg(long)]
+    pub period: Option<f64>,
 }
 
 impl Common {
@@ -79,6 +88,8 @@ impl Common {
         a.run.path = self.path.clone();
         a.run.goal_radius = self.goal_radius;
         a.controller.middleware = self.middleware;
+        a.plant.loop_mode = self.loop_mode;
+        a.plant.period = self.period;
         a
     }
 }
@@ -137,7 +148,9 @@ pub fn main(cmd: ConformanceCmd) -> anyhow::Result<()> {
             eprintln!("listening on {}", socket.local_addr()?);
             let link = link::Link::new(socket, None, resolved.key.clone());
             let middleware = resolved.scenario.controller.middleware;
-            (plant::run(link, middleware), a.common.json)
+            let plant = &resolved.scenario.plant;
+            let periodic = (plant.loop_mode == LoopMode::Periodic).then_some(plant.period);
+            (plant::run(link, middleware, periodic), a.common.json)
         }
     };
     if json {

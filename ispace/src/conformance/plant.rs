@@ -30,6 +30,10 @@ pub(super) const HOLD: Duration = Duration::from_millis(20);
 pub(super) const DONE_SILENCE: Duration = Duration::from_millis(1500);
 /// Samples read while waiting for an answer to show as applied.
 const CROSSING: usize = 3;
+/// The same in the periodic loop, where a sample leaves every tick.
+pub(super) const PERIODIC_CROSSING: usize = 10;
+/// Periodic: the samples after a datagram the plant must refuse that must not show it.
+const PERIODIC_WATCH: usize = 3;
 /// The speeds of every datagram the plant must refuse.
 pub(super) const BAD: Command = Command {
     v: 0.0,
@@ -50,6 +54,8 @@ pub(super) struct Controller {
     pub log: Vec<Sample>,
     /// The plant stopped sending.
     gone: bool,
+    /// The periodic loop's sampling period (§11.5), when the plant runs it.
+    pub periodic: Option<f64>,
 }
 
 impl Controller {
@@ -108,7 +114,13 @@ impl Controller {
     /// speeds `cmd` (earlier ones are resends that crossed the answer, when the tester was
     /// slow to send it); an error if none does, or one applies [`BAD`].
     pub(super) fn until_applied(&mut self, to: &Sample, cmd: Command) -> Result<Sample, String> {
-        for _ in 0..CROSSING {
+        // Periodic: the samples of the ticks before the answer landed come first.
+        let crossing = if self.periodic.is_some() {
+            PERIODIC_CROSSING
+        } else {
+            CROSSING
+        };
+        for _ in 0..crossing {
             let k = self.sample(SAMPLE_WAIT)?;
             if same(k.p.applied, BAD) {
                 return Err(format!(
@@ -121,7 +133,7 @@ impl Controller {
             }
         }
         Err(format!(
-            "none of {CROSSING} samples applies the genuine answer to {}",
+            "none of {crossing} samples applies the genuine answer to {}",
             to.p.sample_seq
         ))
     }
@@ -131,6 +143,9 @@ impl Controller {
     /// last one did, and not [`BAD`]. Then the genuine answer to that sample, with speeds
     /// `good`, must still be taken.
     pub(super) fn refused(&mut self, bad: &[u8], good: Command) -> Result<String, String> {
+        if self.periodic.is_some() {
+            return self.refused_periodic(bad, good);
+        }
         let m = *self.log.last().ok_or("no sample")?;
         self.link.send_bytes(bad);
         let n = self.sample(SAMPLE_WAIT)?;
@@ -172,6 +187,42 @@ impl Controller {
     }
 }
 
+impl Controller {
+    /// [`Controller::refused`] in the periodic loop (§11.5): samples keep coming every
+    /// tick, and none of the next [`PERIODIC_WATCH`] may report `bad` applied (the command
+    /// held stays the one before it, and never [`BAD`]); then the genuine answer to the
+    /// newest sample, with speeds `good`, must be taken.
+    fn refused_periodic(&mut self, bad: &[u8], good: Command) -> Result<String, String> {
+        let m = *self.log.last().ok_or("no sample")?;
+        self.link.send_bytes(bad);
+        let mut n = m;
+        for _ in 0..PERIODIC_WATCH {
+            n = self.sample(SAMPLE_WAIT)?;
+            let (seq, cmd) = (n.p.applied_sample_seq, n.p.applied);
+            if seq != m.p.applied_sample_seq || same(cmd, BAD) {
+                let g = self.answer(&n, good, 0);
+                self.send(&g);
+                let _ = self.until_applied(&n, good);
+                return Err(format!(
+                    "took it: sample {} applies the answer to {seq} ({}, {})",
+                    n.p.sample_seq, cmd.v, cmd.omega
+                ));
+            }
+        }
+        let g = self.answer(&n, good, 0);
+        self.send(&g);
+        self.until_applied(&n, good)
+            .map_err(|e| format!("refused it, but then {e}"))?;
+        Ok(format!(
+            "refused: samples {}..{} still apply the answer to {}; the genuine answer to {} then applied",
+            m.p.sample_seq + 1,
+            n.p.sample_seq,
+            m.p.applied_sample_seq,
+            n.p.sample_seq
+        ))
+    }
+}
+
 /// How long after sample `a` sample `b` came: the longer of the gap between their arrivals
 /// and the gap between their sampling instants on the plant's clock (so neither the
 /// network's jitter nor a robot that dates samples by an older reading makes a resend look
@@ -188,13 +239,14 @@ pub(super) fn same(a: Command, b: Command) -> bool {
 
 /// Run every case against the plant that sends to `link`; the reference cases (§19)
 /// apply when the scenario's middleware is `stream`.
-pub fn run(link: Link, middleware: MiddlewareKind) -> Report {
+pub fn run(link: Link, middleware: MiddlewareKind, periodic: Option<f64>) -> Report {
     let mut r = Report::new(Role::Plant);
     let mut c = Controller {
         link,
         seq: 0,
         log: Vec::new(),
         gone: false,
+        periodic,
     };
     let first = match c.sample(FIRST_WAIT) {
         Ok(f) => f,
@@ -236,48 +288,64 @@ pub fn run(link: Link, middleware: MiddlewareKind) -> Report {
         }
     });
 
-    // Unanswered: the plant waits for its resend timeout, then sends a fresh sample.
-    let resent = c.sample(SAMPLE_WAIT);
-    let gap = resent.as_ref().map(|n| spacing(&first, n));
-    r.check(
-        "stop_and_wait",
-        s::SAMPLING,
-        match &gap {
-            Ok(g) if *g >= MIN_RESEND => {
-                Ok(format!("unanswered, the next sample came {} later", ms(*g)))
-            }
-            Ok(g) => Err(format!(
-                "a new sample {} after an unanswered one, before any resend timeout",
-                ms(*g)
-            )),
-            Err(e) => Err(format!("after an unanswered sample: {e}")),
-        },
-    );
-    r.check(
-        "resend",
-        s::RESEND,
-        match &resent {
-            Ok(n)
-                if n.p.sample_seq > first.p.sample_seq
-                    && n.p.sample_time_ns > first.p.sample_time_ns
-                    && n.p.applied_sample_seq == 0 =>
-            {
-                Ok(format!(
-                    "fresh sample {} (was {}) after {}",
-                    n.p.sample_seq,
-                    first.p.sample_seq,
-                    ms(n.at - first.at)
-                ))
-            }
-            Ok(n) => Err(format!(
-                "resent sample {} time {} after sample {} time {} (a resend is a fresh sample)",
-                n.p.sample_seq, n.p.sample_time_ns, first.p.sample_seq, first.p.sample_time_ns
-            )),
-            Err(e) => Err(e.clone()),
-        },
-    );
-    if resent.is_err() {
-        return r;
+    if let Some(period) = periodic {
+        r.not_applicable("stop_and_wait", s::SAMPLING, "the periodic loop (§11.5)");
+        r.not_applicable(
+            "resend",
+            s::RESEND,
+            "the periodic loop sends no resends (§11.5)",
+        );
+        let sampled = cases::periodic_sampling(&mut c, &first, period);
+        r.check("periodic.sampling", s::LOOP_PERIODIC, sampled);
+    } else {
+        // Unanswered: the plant waits for its resend timeout, then sends a fresh sample.
+        let resent = c.sample(SAMPLE_WAIT);
+        let gap = resent.as_ref().map(|n| spacing(&first, n));
+        r.check(
+            "stop_and_wait",
+            s::SAMPLING,
+            match &gap {
+                Ok(g) if *g >= MIN_RESEND => {
+                    Ok(format!("unanswered, the next sample came {} later", ms(*g)))
+                }
+                Ok(g) => Err(format!(
+                    "a new sample {} after an unanswered one, before any resend timeout",
+                    ms(*g)
+                )),
+                Err(e) => Err(format!("after an unanswered sample: {e}")),
+            },
+        );
+        r.check(
+            "resend",
+            s::RESEND,
+            match &resent {
+                Ok(n)
+                    if n.p.sample_seq > first.p.sample_seq
+                        && n.p.sample_time_ns > first.p.sample_time_ns
+                        && n.p.applied_sample_seq == 0 =>
+                {
+                    Ok(format!(
+                        "fresh sample {} (was {}) after {}",
+                        n.p.sample_seq,
+                        first.p.sample_seq,
+                        ms(n.at - first.at)
+                    ))
+                }
+                Ok(n) => Err(format!(
+                    "resent sample {} time {} after sample {} time {} (a resend is a fresh sample)",
+                    n.p.sample_seq, n.p.sample_time_ns, first.p.sample_seq, first.p.sample_time_ns
+                )),
+                Err(e) => Err(e.clone()),
+            },
+        );
+        if resent.is_err() {
+            return r;
+        }
+        r.not_applicable(
+            "periodic.sampling",
+            s::LOOP_PERIODIC,
+            "the stop-and-wait loop",
+        );
     }
 
     // Answered after HOLD: applied, and its round trip reported.
@@ -294,7 +362,18 @@ pub fn run(link: Link, middleware: MiddlewareKind) -> Report {
         (m, x)
     };
     {
-        let prev = c.log[c.log.len() - 2];
+        // An answer to a sample older than the one the held command answered: in the
+        // stop-and-wait loop the sample before the outstanding one, in the periodic loop
+        // the one before the held command's (§11.5: superseded).
+        let held = c.log.last().map_or(0, |l| l.p.applied_sample_seq);
+        let prev = match periodic {
+            Some(_) => *c
+                .log
+                .iter()
+                .find(|l| l.p.sample_seq + 1 == held)
+                .unwrap_or(&c.log[0]),
+            None => c.log[c.log.len() - 2],
+        };
         let x = c.answer(&prev, BAD, 0);
         let b = c.link.wire(&Packet::Control(x));
         r.check(
@@ -311,7 +390,10 @@ pub fn run(link: Link, middleware: MiddlewareKind) -> Report {
     r.check(
         "duplicate.command",
         s::ACCEPT,
-        cases::duplicate(&mut c, next_good()),
+        match periodic {
+            Some(_) => cases::duplicate_periodic(&mut c, next_good(), next_good()),
+            None => cases::duplicate(&mut c, next_good()),
+        },
     );
     {
         let (_, x) = bad_to(&mut c, &|x| x.echo_sample_time_ns += 1);

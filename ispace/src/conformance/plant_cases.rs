@@ -5,7 +5,8 @@
 use super::case::{section as s, Report};
 use super::link::ms;
 use super::plant::{
-    same, spacing, Controller, Sample, DONE_SILENCE, HOLD, MIN_RESEND, SAMPLE_WAIT,
+    same, spacing, Controller, Sample, DONE_SILENCE, HOLD, MIN_RESEND, PERIODIC_CROSSING,
+    SAMPLE_WAIT,
 };
 use common::geom::Command;
 use common::wire::FLAG_DONE;
@@ -19,7 +20,23 @@ pub(super) fn applied_and_timed(c: &mut Controller, r: &mut Report) -> Result<St
     std::thread::sleep(HOLD.saturating_sub(m.at.elapsed()));
     let x = c.answer(&m, a, 0);
     c.send(&x);
-    let n = c.sample(SAMPLE_WAIT);
+    let n = match c.periodic {
+        None => c.sample(SAMPLE_WAIT),
+        // Periodic: the samples of the ticks before the answer landed come first; the
+        // first that reports the answer's round trip is the one judged.
+        Some(_) => (|| {
+            for _ in 0..PERIODIC_CROSSING {
+                let n = c.sample(SAMPLE_WAIT)?;
+                if n.p.rtt_sample_seq == m.p.sample_seq {
+                    return Ok(n);
+                }
+            }
+            Err(format!(
+                "none of {PERIODIC_CROSSING} samples reports the round trip of {}",
+                m.p.sample_seq
+            ))
+        })(),
+    };
     r.check(
         "timestamps",
         s::TIMESTAMPS,
@@ -140,6 +157,78 @@ pub(super) fn duplicate(c: &mut Controller, good: Command) -> Result<String, Str
         m.p.sample_seq,
         n.p.sample_seq,
         ms(gap)
+    ))
+}
+
+/// The periodic loop (§11.5): unanswered, the plant still samples every tick: the next
+/// samples are each taken within two periods (and 20 ms of scheduling) of the one before,
+/// numbered one above it, applying nothing.
+pub(super) fn periodic_sampling(
+    c: &mut Controller,
+    first: &Sample,
+    period: f64,
+) -> Result<String, String> {
+    const N: usize = 3;
+    let most = Duration::from_secs_f64(2.0 * period + 0.02);
+    let mut prev = *first;
+    for _ in 0..N {
+        let q = c
+            .sample(SAMPLE_WAIT)
+            .map_err(|e| format!("unanswered: {e}"))?;
+        let taken = Duration::from_nanos(q.p.sample_time_ns.saturating_sub(prev.p.sample_time_ns));
+        if taken > most || q.p.sample_seq != prev.p.sample_seq + 1 || q.p.applied_sample_seq != 0 {
+            return Err(format!(
+                "sample {} taken {} after sample {}, with no answer between: a periodic plant \
+                 samples every {} s, numbered on",
+                q.p.sample_seq,
+                ms(taken),
+                prev.p.sample_seq,
+                period
+            ));
+        }
+        prev = q;
+    }
+    Ok(format!(
+        "unanswered, samples {}..{} came one per tick, within {} of each other",
+        first.p.sample_seq + 1,
+        prev.p.sample_seq,
+        ms(most)
+    ))
+}
+
+/// The periodic loop's repeated answer (§11.5): the answer to a sample, applied, then a
+/// newer sample's answer, applied; the first answer sent again must not displace it
+/// (`superseded`).
+pub(super) fn duplicate_periodic(
+    c: &mut Controller,
+    good: Command,
+    newer: Command,
+) -> Result<String, String> {
+    let m = *c.log.last().ok_or("no sample")?;
+    let g = c.answer(&m, good, 0);
+    let bytes = c.send(&g);
+    let n = c.until_applied(&m, good)?;
+    let g2 = c.answer(&n, newer, 0);
+    c.send(&g2);
+    c.until_applied(&n, newer)?;
+    c.link.send_bytes(&bytes);
+    for _ in 0..3 {
+        let k = c.sample(SAMPLE_WAIT)?;
+        if k.p.applied_sample_seq != n.p.sample_seq || !same(k.p.applied, newer) {
+            return Err(format!(
+                "after the repeated answer to {}: sample {} applies the answer to {} ({}, {}), not the newer one to {}",
+                m.p.sample_seq,
+                k.p.sample_seq,
+                k.p.applied_sample_seq,
+                k.p.applied.v,
+                k.p.applied.omega,
+                n.p.sample_seq
+            ));
+        }
+    }
+    Ok(format!(
+        "the answer to {} repeated after the answer to {}: not applied",
+        m.p.sample_seq, n.p.sample_seq
     ))
 }
 
