@@ -236,7 +236,9 @@ fn against_our_plant_and_broken_ones() {
             plant(&to, "127.0.0.1:0", &[&["--path", "turn90"], extra].concat())
         });
         run.print(&format!("our plant {extra:?}"));
-        let mut na = Vec::new();
+        // The periodic loop's case (§11.5); our plant in that loop is the mutation
+        // matrix's correct periodic run (tests/conformance_matrix.rs).
+        let mut na = vec!["periodic.sampling"];
         if extra != stream {
             na.push("reference.applied");
         }
