@@ -47,7 +47,7 @@ fn set_a(scenario: &Resolved) -> anyhow::Result<(f64, f64, Commands)> {
     let net = scenario.network_config();
     let model = net.rtt_model().map_err(|e| anyhow::anyhow!("{e}"))?;
     let mut plant = PlantCore::new(
-        scenario.plant_config(),
+        scenario.plant_config(&common::baseline::weights(scenario)),
         scenario.robot.clone(),
         (*scenario.path).clone(),
     );

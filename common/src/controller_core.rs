@@ -192,6 +192,9 @@ pub struct ControllerCore<A> {
 
 impl<A: Clone + Eq + Hash> ControllerCore<A> {
     pub fn new(cfg: ControllerConfig) -> Self {
+        // The gain table, built once for every session.
+        let gsm = cfg.gsm.clone().prepared();
+        let cfg = ControllerConfig { gsm, ..cfg };
         Self {
             cfg,
             sessions: HashMap::new(),

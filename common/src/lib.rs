@@ -18,6 +18,7 @@
 //! asks `poll_timeout` for the next instant it must call `handle_timeout`.
 
 pub mod analysis;
+pub mod baseline;
 pub mod controller_core;
 pub mod cost;
 pub mod decimal;

@@ -110,11 +110,11 @@ fn read_delays(text: &str) -> Vec<DelayRecord> {
 
 /// A recording of `resolved` into `path`, its scenario and path written first.
 pub fn start(path: &Path, resolved: &Resolved, base: TimeBase) -> anyhow::Result<Recorder> {
-    let plant = resolved.plant_config();
-    let mut rec = Recorder::create(path, base, plant.key.clone())
+    let plant_id = common::plant_core::PlantConfig::default().plant_id;
+    let mut rec = Recorder::create(path, base, resolved.key.clone())
         .with_context(|| format!("creating {}", path.display()))?;
     rec.scenario(&resolved.scenario.to_toml())?;
-    rec.path(plant.plant_id, 0.0, &resolved.path)?;
+    rec.path(plant_id, 0.0, &resolved.path)?;
     Ok(rec)
 }
 

@@ -87,10 +87,6 @@ pub fn finish(
     traj: Option<Vec<[f64; 2]>>,
 ) -> anyhow::Result<()> {
     use crate::run::Output;
-    let report = RunReport {
-        weights: resolved.weights().1.describe(),
-        ..report
-    };
     let mut summary = serde_json::to_value(&report)?;
     let outcome = shell::outcome::of(&summary, shell::outcome::Limits::of(&resolved.scenario));
     outcome.insert_into(&mut summary);

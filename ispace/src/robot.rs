@@ -83,7 +83,7 @@ pub fn main(o: RobotOptions) -> anyhow::Result<()> {
         ..ScenarioArgs::default()
     };
     let resolved = args.resolve_endpoint()?;
-    let camera = resolved.plant_config().noise_seed.map(CameraNoise::ispace);
+    let camera = resolved.noise_seed().map(CameraNoise::ispace);
     let robot = SimulatedUgv::new(resolved.robot.clone(), resolved.path.start_pose(), camera);
     let log: Option<Box<dyn Write + Send>> = match &o.cmd_log {
         Some(p) => {

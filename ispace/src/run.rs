@@ -270,6 +270,8 @@ async fn orchestrate(args: &RunOptions, resolved: &Resolved, out: &FsPath) -> an
         } else {
             Value::Null
         }),
+        // The plant computed the same weights (`common::baseline`): their source, here.
+        weights: common::baseline::weights(resolved).source.describe(),
         ..RunReport::new("run", read_json(&plant_json)?, scenario.clone(), out)
     };
     crate::report::finish(args, resolved, out, report, None)

@@ -12,7 +12,7 @@ use common::decimal::round6;
 use common::plant_core::{PlantCore, PlantSummary, TrajectoryRow};
 use common::proxy_core::{ProxyCore, ProxyCoreConfig};
 use common::rtt::{Dir, ImpairCounts, NetworkDrops, RttPairing};
-use common::scenario::Resolved;
+use common::scenario::{Resolved, Weights};
 use recording::observe::SimRecorder;
 use recording::TimeBase;
 use serde_json::json;
@@ -34,25 +34,27 @@ pub struct SimOutcome {
     pub prediction_error: common::stats::Summary,
 }
 
-/// Run `scenario` in virtual time. Every ground-truth row goes to `on_row`. No files are
-/// written.
+/// Run `scenario` in virtual time with J's `weights` (`common::baseline::weights` of it).
+/// Every ground-truth row goes to `on_row`. No files are written.
 pub fn simulate(
     scenario: &Resolved,
+    weights: &Weights,
     on_row: impl FnMut(&TrajectoryRow),
 ) -> anyhow::Result<SimOutcome> {
-    simulate_observed(scenario, &mut common::sim::Rows(on_row))
+    simulate_observed(scenario, weights, &mut common::sim::Rows(on_row))
 }
 
 /// [`simulate`], showing the run to `obs` as it goes (the network's applied delays too).
 pub fn simulate_observed(
     scenario: &Resolved,
+    weights: &Weights,
     obs: &mut impl common::sim::LoopObserver,
 ) -> anyhow::Result<SimOutcome> {
     let s = &scenario.scenario;
     let net = scenario.network_config();
     let model = net.rtt_model().map_err(|e| config_err("scenario", e))?;
     let mut plant = PlantCore::new(
-        scenario.plant_config(),
+        scenario.plant_config(weights),
         scenario.robot.clone(),
         (*scenario.path).clone(),
     );
@@ -99,6 +101,7 @@ pub fn main(args: RunOptions) -> anyhow::Result<()> {
         ));
     }
     let (resolved, out) = args.prepare("-sim")?;
+    let weights = common::baseline::weights(&resolved);
     shell::sanity::warn(&resolved.scenario.plant, &resolved.network_config());
     let svg = args.writes(Output::Svg);
     let csv_path = out.join("trajectory.csv");
@@ -130,9 +133,9 @@ pub fn main(args: RunOptions) -> anyhow::Result<()> {
     let (outcome, recorded) = match args.writes(Output::Mcap) {
         true => {
             let mut rec = crate::record::start(&mcap, &resolved, TimeBase::VIRTUAL)?;
-            let plant_id = resolved.plant_config().plant_id;
+            let plant_id = resolved.plant_config(&weights).plant_id;
             let mut obs = SimRecorder::new(&mut rec, plant_id, &mut on_row);
-            let outcome = simulate_observed(&resolved, &mut obs)?;
+            let outcome = simulate_observed(&resolved, &weights, &mut obs)?;
             if let Some(e) = obs.error.take() {
                 return Err(e).with_context(|| format!("recording {}", mcap.display()));
             }
@@ -141,7 +144,7 @@ pub fn main(args: RunOptions) -> anyhow::Result<()> {
                 .with_context(|| format!("writing {}", mcap.display()))?;
             (outcome, Some(recorded))
         }
-        false => (simulate(&resolved, &mut on_row)?, None),
+        false => (simulate(&resolved, &weights, &mut on_row)?, None),
     };
     if let Some(e) = write_err {
         return Err(e).context("writing trajectory.csv");
@@ -175,6 +178,7 @@ pub fn main(args: RunOptions) -> anyhow::Result<()> {
         wall_s: Some(wall_s),
         speedup: Some(summary.j2 / wall_s.max(1e-9)),
         recording: recorded.as_ref().map(crate::record::report),
+        weights: weights.source.describe(),
         ..RunReport::new(
             "sim",
             serde_json::to_value(&summary)?,
@@ -193,7 +197,8 @@ mod tests {
 
     fn sim(argv: &[&str]) -> SimOutcome {
         let argv: Vec<String> = argv.iter().map(|s| s.to_string()).collect();
-        simulate(&resolve(scenario(&argv).unwrap()).unwrap(), |_| {}).unwrap()
+        let r = resolve(scenario(&argv).unwrap()).unwrap();
+        simulate(&r, &common::baseline::weights(&r), |_| {}).unwrap()
     }
 
     /// The middleware seam (`common::middleware`) leaves every existing middleware's run

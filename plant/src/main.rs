@@ -139,7 +139,7 @@ fn real_main(cli: Cli) -> anyhow::Result<()> {
     let path = (*resolved.path).clone();
     let robot = resolved.robot.clone();
     let controller = resolve(&cli.controller)?;
-    let mut core = resolved.plant_config();
+    let mut core = resolved.plant_config(&common::baseline::weights(&resolved));
     core.plant_id = cli.id;
     core.epoch = cli.epoch.unwrap_or_else(default_epoch);
     plant::fault::configure(&mut core);

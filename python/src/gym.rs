@@ -18,7 +18,7 @@ use common::path::Path;
 use common::plant_core::{PlantCore, TrajectoryRow};
 use common::proxy_core::{ProxyCore, ProxyCoreConfig};
 use common::rtt::{Dir, RttPairing};
-use common::scenario::{MiddlewareKind, Resolved};
+use common::scenario::{MiddlewareKind, Resolved, Weights};
 use common::tracker::TrackerOutput;
 use pyo3::prelude::*;
 use pyo3::types::PyBytes;
@@ -119,6 +119,8 @@ type Net = ProxyCore<u32, RttPairing<common::proxy_core::FlowId>>;
 /// One environment: the scenario and its cores for the current episode.
 pub struct Env {
     base: Resolved,
+    /// J's weights of the scenario's path, computed once.
+    weights: Weights,
     plant: PlantCore,
     controller: ControllerCore<u32>,
     net: Net,
@@ -139,8 +141,10 @@ pub struct Step {
 impl Env {
     fn new(base: Resolved, dt: f64, penalty: f64, spacing: f64) -> PyResult<Self> {
         let shared = Arc::new(Mutex::new(Shared::default()));
-        let (plant, controller, net) = cores(&base, &shared)?;
+        let weights = common::baseline::weights(&base);
+        let (plant, controller, net) = cores(&base, &weights, &shared)?;
         Ok(Self {
+            weights,
             path: base.path.clone(),
             watch: Watch {
                 shared,
@@ -164,7 +168,7 @@ impl Env {
     fn reset(&mut self, seed: u64) -> PyResult<()> {
         self.base.scenario.seed = seed;
         let shared = Arc::new(Mutex::new(Shared::default()));
-        let (plant, controller, net) = cores(&self.base, &shared)?;
+        let (plant, controller, net) = cores(&self.base, &self.weights, &shared)?;
         (self.plant, self.controller, self.net) = (plant, controller, net);
         self.watch.shared = shared;
         self.watch.flight.clear();
@@ -248,11 +252,12 @@ impl Env {
 /// The cores of one episode of `r`, the agent `shared` as the middleware.
 fn cores(
     r: &Resolved,
+    weights: &Weights,
     shared: &Arc<Mutex<Shared>>,
 ) -> PyResult<(PlantCore, ControllerCore<u32>, Net)> {
     let net = r.network_config();
     let model = net.rtt_model().map_err(val_err)?;
-    let plant = PlantCore::new(r.plant_config(), r.robot.clone(), (*r.path).clone());
+    let plant = PlantCore::new(r.plant_config(weights), r.robot.clone(), (*r.path).clone());
     let mut cfg = r.controller_config();
     let agent = shared.clone();
     cfg.middleware.custom = Some(CustomMiddleware {

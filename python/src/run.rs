@@ -138,7 +138,8 @@ pub fn simulate(
     let model = net
         .rtt_model()
         .map_err(|e| PyValueError::new_err(e.to_string()))?;
-    let mut plant_cfg = r.plant_config();
+    let weights = common::baseline::weights(r);
+    let mut plant_cfg = r.plant_config(&weights);
     if let Some(c) = &custom {
         plant_cfg.mode = c.plant_mode;
     }
@@ -193,7 +194,7 @@ pub fn simulate(
             "seed": s.seed,
             "gain_table": s.controller.gain_table.to_string(),
             "split": s.network.split.to_string(),
-            "weights": r.weights().1.describe(),
+            "weights": weights.source.describe(),
         });
         if let serde_json::Value::Object(e) = extra {
             for (k, v) in e {

@@ -31,7 +31,7 @@ fn sample(k: u64, rtt: f64) -> Vec<u8> {
 #[test]
 fn a_huge_reported_rtt_is_taken_at_the_ceiling() {
     let path = Path::builtin("turn90").unwrap();
-    for kind in crate::scenario::MiddlewareKind::all() {
+    for kind in crate::middleware::MiddlewareKind::all() {
         let name = serde_json::to_value(kind).unwrap();
         let name = name.as_str().unwrap();
         let mut runs = Vec::new();

@@ -149,6 +149,26 @@ pub struct GsmConfig {
     pub robot: Option<crate::ugv::UgvParams>,
     /// Look-ahead GS ([`ahead`]): schedule on the tightest path curvature ahead too.
     pub look_ahead: bool,
+    /// The gain table already built for these settings ([`GsmConfig::prepared`]), shared
+    /// by every [`Gsm`] built from this configuration.
+    pub schedule: Prebuilt,
+}
+
+/// A gain table built ahead ([`GsmConfig::prepared`]), or none. It is a cache of a pure
+/// function of the settings beside it: it never makes two configurations differ.
+#[derive(Clone, Default)]
+pub struct Prebuilt(Option<Arc<GainSchedule>>);
+
+impl PartialEq for Prebuilt {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
+}
+
+impl fmt::Debug for Prebuilt {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(if self.0.is_some() { "built" } else { "none" })
+    }
 }
 
 impl GsmConfig {
@@ -190,7 +210,30 @@ impl GsmConfig {
             k_max: DEFAULT_K_MAX,
             robot: plus.then(crate::ugv::UgvParams::ana2),
             look_ahead: plus,
+            schedule: Prebuilt::default(),
         })
+    }
+
+    /// This configuration with its gain table built, once, for every [`Gsm`] built from it
+    /// (one per session: the controller core prepares its configuration when it starts).
+    pub fn prepared(self) -> Self {
+        let schedule = Prebuilt(Some(self.schedule()));
+        Self { schedule, ..self }
+    }
+
+    /// The gain table [`Gsm::new`] schedules with: the chosen one when GS is on, else
+    /// exact bisection (which needs no table). The prebuilt one if it was built for these
+    /// settings, else built now.
+    fn schedule(&self) -> Arc<GainSchedule> {
+        let law = if self.use_gs {
+            &self.gain_table
+        } else {
+            &GainTable::Bisection
+        };
+        match &self.schedule.0 {
+            Some(s) if s.is_for(law, self.epsilon, self.k_max) => s.clone(),
+            _ => Arc::new(GainSchedule::new(law, self.epsilon, self.k_max)),
+        }
     }
 
     /// Check the numeric fields (for configuration files / CLI overrides).
@@ -233,38 +276,10 @@ impl Default for GsmConfig {
             k_max: DEFAULT_K_MAX,
             robot: None,
             look_ahead: false,
+            schedule: Prebuilt::default(),
         }
     }
 }
-
-/// Built gain schedules, shared by every [`Gsm`] of the process with the same
-/// `(table, epsilon, k_max)`: building a table costs ~0.5 ms (the 2-D one) to ~3 ms (the
-/// `tau=T` one), a tenth or more of a short virtual-time run, and a sweep builds one `Gsm`
-/// per run (memoisation of a pure function, no I/O). At most
-/// [`SCHEDULE_CACHE`] entries are kept (oldest dropped).
-fn cached_schedule(law: &GainTable, epsilon: f64, k_max: f64) -> Arc<GainSchedule> {
-    use std::sync::{Mutex, OnceLock};
-    type Cache = Mutex<Vec<(GainTable, u64, u64, Arc<GainSchedule>)>>;
-    static CACHE: OnceLock<Cache> = OnceLock::new();
-    let cache = CACHE.get_or_init(|| Mutex::new(Vec::new()));
-    let key = (law.clone(), epsilon.to_bits(), k_max.to_bits());
-    if let Ok(c) = cache.lock() {
-        if let Some(hit) = c.iter().find(|e| (e.0.clone(), e.1, e.2) == key) {
-            return hit.3.clone();
-        }
-    }
-    let built = Arc::new(GainSchedule::new(law, epsilon, k_max));
-    if let Ok(mut c) = cache.lock() {
-        if c.len() >= SCHEDULE_CACHE {
-            c.remove(0);
-        }
-        c.push((key.0, key.1, key.2, built.clone()));
-    }
-    built
-}
-
-/// Most gain schedules kept by the process-wide cache.
-pub const SCHEDULE_CACHE: usize = 16;
 
 /// The middleware for one plant session.
 ///
@@ -281,18 +296,13 @@ pub struct Gsm {
 }
 
 impl Gsm {
-    /// Build (precomputing tables) from a config.
+    /// Build from a config: its prebuilt table ([`GsmConfig::prepared`]), or one built now.
     ///
     /// The chosen table is built only when GS is on; otherwise (and for `bisection`) the
     /// schedule answers by exact bisection, which needs no table.
     pub fn new(config: GsmConfig) -> Self {
         let nte = Nte::new(config.nte_window);
-        let law = if config.use_gs {
-            &config.gain_table
-        } else {
-            &GainTable::Bisection
-        };
-        let schedule = cached_schedule(law, config.epsilon, config.k_max);
+        let schedule = config.schedule();
         Self {
             config,
             nte,

@@ -213,6 +213,13 @@ pub struct GainSchedule {
 }
 
 impl GainSchedule {
+    /// Whether this is the schedule of `table` for `(epsilon, k_max)`.
+    pub fn is_for(&self, table: &GainTable, epsilon: f64, k_max: f64) -> bool {
+        self.table == *table
+            && self.epsilon.to_bits() == epsilon.to_bits()
+            && self.k_max.to_bits() == k_max.to_bits()
+    }
+
     /// Precompute the table `table` names (nothing to do for [`GainTable::Bisection`]).
     pub fn new(table: &GainTable, epsilon: f64, k_max: f64) -> Self {
         let law = match *table {

@@ -259,3 +259,30 @@ fn table_variants_through_gsm() {
         0
     );
 }
+
+#[test]
+fn a_prepared_config_shares_its_table_and_a_changed_one_builds_its_own() {
+    let cfg = GsmConfig::default().prepared();
+    let (a, b) = (Gsm::new(cfg.clone()), Gsm::new(cfg.clone()));
+    assert!(Arc::ptr_eq(a.gain_schedule(), b.gain_schedule()));
+    // Same settings, equal configurations, prepared or not.
+    assert_eq!(cfg, GsmConfig::default());
+    let other = GsmConfig {
+        epsilon: 0.2,
+        ..cfg.clone()
+    };
+    let c = Gsm::new(other);
+    assert!(!Arc::ptr_eq(a.gain_schedule(), c.gain_schedule()));
+    assert_eq!(
+        **c.gain_schedule(),
+        GainSchedule::new(&GainTable::TwoD, 0.2, DEFAULT_K_MAX)
+    );
+    // GS off: exact bisection, not the prepared table.
+    let off = Gsm::new(GsmConfig {
+        use_gs: false,
+        ..cfg
+    });
+    assert!(off
+        .gain_schedule()
+        .is_for(&GainTable::Bisection, DEFAULT_EPSILON, DEFAULT_K_MAX));
+}

@@ -9,8 +9,8 @@
 //!
 //! A role's configuration is derived from the scenario, never rebuilt by hand: after
 //! [`Resolved::new`] (the path, robot, key and RTT files read by the caller), use
-//! [`Resolved::plant_config`], [`Resolved::controller_config`] and
-//! [`Resolved::network_config`]. So a setting shared by two roles (the path, the robot, the
+//! [`Resolved::plant_config`] (with J's [`Weights`], `crate::baseline::weights`),
+//! [`Resolved::controller_config`] and [`Resolved::network_config`]. So a setting shared by two roles (the path, the robot, the
 //! goal radius, the key) cannot reach one and not the other. See docs/ARCHITECTURE.md.
 
 mod resolve;
@@ -22,7 +22,7 @@ mod weights;
 pub use crate::middleware::MiddlewareKind;
 pub use crate::plant_core::LoopMode;
 pub use resolve::{load_path, NetworkConfig, ReadFile, Resolved};
-pub use weights::WeightsSource;
+pub use weights::{Weights, WeightsSource};
 
 use crate::cost::CostWeights;
 use crate::gsm::{FpSource, GainTable};

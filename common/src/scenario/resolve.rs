@@ -5,7 +5,6 @@
 use super::{RobotSource, Scenario, ScenarioError, TrackerName};
 use crate::auth::Key;
 use crate::controller_core::{ControllerConfig, TrackerKind};
-use crate::cost::CostWeights;
 use crate::path::Path;
 use crate::plant_core::PlantConfig;
 use crate::rtt::{DirImpairments, Impairments, RttModel, RttSpec, SplitPolicy};
@@ -142,14 +141,10 @@ impl Resolved {
         }
     }
 
-    /// The weights of J and where they come from: the scenario's, or normalised on this
-    /// path's no-delay run (`super::weights`).
-    pub fn weights(&self) -> (CostWeights, super::WeightsSource) {
-        super::weights::of(self)
-    }
-
-    /// The plant's configuration (its id and epoch are the process's: set them after).
-    pub fn plant_config(&self) -> PlantConfig {
+    /// The plant's configuration, with J's `weights` (the scenario's own or the builtin
+    /// path's, [`Resolved::known_weights`], or normalised on this path's baseline run,
+    /// `crate::baseline::weights`). Its id and epoch are the process's: set them after.
+    pub fn plant_config(&self, weights: &super::Weights) -> PlantConfig {
         let s = &self.scenario;
         let p = &s.plant;
         PlantConfig {
@@ -158,13 +153,18 @@ impl Resolved {
             rto_initial: p.resend_initial,
             max_time: p.max_time,
             goal_radius: s.goal_radius,
-            noise_seed: p.noise.then_some(s.seed),
-            weights: self.weights().0,
+            noise_seed: self.noise_seed(),
+            weights: weights.cost,
             mode: self.middleware_spec().plant_mode(),
             loop_mode: p.loop_mode,
             key: self.key.clone(),
             ..PlantConfig::default()
         }
+    }
+
+    /// The camera noise's seed, if the plant adds camera noise.
+    pub fn noise_seed(&self) -> Option<u64> {
+        self.scenario.plant.noise.then_some(self.scenario.seed)
     }
 
     /// The middleware the controller runs, and what the plant must do for it.

@@ -76,7 +76,10 @@ fn shared_settings_reach_both_roles() {
         ..Scenario::default()
     };
     let r = Resolved::new(s, &mut no_files).unwrap();
-    let (p, c) = (r.plant_config(), r.controller_config());
+    let (p, c) = (
+        r.plant_config(&crate::baseline::weights(&r)),
+        r.controller_config(),
+    );
     assert_eq!((p.goal_radius, c.goal_radius), (0.2, 0.2));
     assert_eq!(c.path.name(), "halfcircle");
     assert_eq!(c.wheel_radius, r.robot.r);
@@ -179,12 +182,18 @@ fn the_playout_delay_reaches_the_plant_only_with_the_playout_middleware() {
         Scenario::from_toml("[controller]\nmiddleware = \"playout\"\nplayout_delay = 0.3\n")
             .unwrap();
     let r = Resolved::new(s.clone(), &mut no_files).unwrap();
-    assert_eq!(r.plant_config().mode, PlantMode::Hold { delay: 0.3 });
+    assert_eq!(
+        r.plant_config(&crate::baseline::weights(&r)).mode,
+        PlantMode::Hold { delay: 0.3 }
+    );
     let c = r.controller_config().middleware;
     assert_eq!((c.kind, c.playout_delay), (MiddlewareKind::PLAYOUT, 0.3));
     s.controller.middleware = MiddlewareKind::REPLAY;
     let r = Resolved::new(s.clone(), &mut no_files).unwrap();
-    assert_eq!(r.plant_config().mode, PlantMode::Apply);
+    assert_eq!(
+        r.plant_config(&crate::baseline::weights(&r)).mode,
+        PlantMode::Apply
+    );
     s.controller.playout_delay = -0.1;
     let e = s.validate().unwrap_err().to_string();
     assert_eq!(

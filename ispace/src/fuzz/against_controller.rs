@@ -446,7 +446,7 @@ fn valid_session(
     resolved: &Resolved,
 ) -> anyhow::Result<(ValidRun, u64, u64)> {
     let socket = UdpSocket::bind(bind)?;
-    let mut cfg = resolved.plant_config();
+    let mut cfg = resolved.plant_config(&common::baseline::weights(resolved));
     cfg.plant_id = AFTER_ID;
     cfg.epoch = 1;
     let cap = cfg.max_time.min(120.0);

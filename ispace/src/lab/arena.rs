@@ -203,7 +203,7 @@ impl common::sim::LoopObserver for Watch {
 fn sim_run(patch: &[String]) -> anyhow::Result<RunResult> {
     let r = resolve(scenario(patch)?)?;
     let mut w = Watch::default();
-    let o = crate::sim::simulate_observed(&r, &mut w)?;
+    let o = crate::sim::simulate_observed(&r, &common::baseline::weights(&r), &mut w)?;
     let s = &o.summary;
     let (rms, worst) = deviation(&w.rows, s.j2);
     let pred = (o.prediction_error.count > 0).then_some(o.prediction_error.p50);

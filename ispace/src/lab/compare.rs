@@ -237,6 +237,7 @@ pub fn main(args: Args) -> anyhow::Result<()> {
         })
         .collect();
     let first_seed = args.common.seed;
+    let memo = common::baseline::WeightsMemo::default();
     let done = pool::map(
         "compare",
         &jobs,
@@ -246,7 +247,7 @@ pub fn main(args: Args) -> anyhow::Result<()> {
             let ra = resolve(scenario(&patch(job.row, job.seed))?)?;
             let keep = job.seed == first_seed;
             let mut rows = Vec::new();
-            let o = simulate(&ra, |r| {
+            let o = simulate(&ra, &memo.weights(&ra), |r| {
                 if keep {
                     rows.push(*r)
                 }

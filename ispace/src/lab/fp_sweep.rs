@@ -6,6 +6,7 @@
 
 use super::{parse_list, pool, resolve, scenario, write, Common};
 use crate::plot::{heatmap, Grid};
+use common::baseline::WeightsMemo;
 use common::ugv::{response_time, UgvParams};
 use std::fmt::Write as _;
 
@@ -106,8 +107,9 @@ fn same_run(tau: f64, n: (f64, f64, bool), f: (f64, f64, bool)) -> &'static str 
     }
 }
 
-fn run(job: &Job, fp_source: &str) -> anyhow::Result<(f64, f64, bool)> {
-    let o = crate::sim::simulate(&resolve(job_scenario(job, fp_source)?)?, |_| {})?;
+fn run(job: &Job, fp_source: &str, memo: &WeightsMemo) -> anyhow::Result<(f64, f64, bool)> {
+    let r = resolve(job_scenario(job, fp_source)?)?;
+    let o = crate::sim::simulate(&r, &memo.weights(&r), |_| {})?;
     Ok((o.summary.j1, o.summary.j2, o.summary.reached_goal))
 }
 
@@ -128,8 +130,10 @@ fn sweep(
             }
         }
     }
+    // Every job runs turn90: its weights are computed once.
+    let memo = WeightsMemo::default();
     let res = pool::map("fp-sweep", &jobs, c.threads(), c.quiet, |j| {
-        run(j, fp_source)
+        run(j, fp_source, &memo)
     })?;
     Ok(jobs.into_iter().zip(res).collect())
 }

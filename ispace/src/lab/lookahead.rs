@@ -6,6 +6,7 @@
 
 use super::{pool, resolve, scenario};
 use crate::plot::{Figure, Panel, Series};
+use common::baseline::WeightsMemo;
 use common::scenario::Scenario;
 use serde::Serialize;
 
@@ -50,9 +51,10 @@ pub fn halfcircle_args(
     scenario(&argv)
 }
 
-/// One run: `(J1, reached goal)`.
-pub fn run(s: Scenario) -> anyhow::Result<(f64, bool)> {
-    let o = crate::sim::simulate(&resolve(s)?, |_| {})?;
+/// One run: `(J1, reached goal)`, with the weights of its path from `memo`.
+pub fn run(s: Scenario, memo: &WeightsMemo) -> anyhow::Result<(f64, bool)> {
+    let r = resolve(s)?;
+    let o = crate::sim::simulate(&r, &memo.weights(&r), |_| {})?;
     Ok((o.summary.j1, o.summary.reached_goal))
 }
 
@@ -73,7 +75,8 @@ pub fn sweep(
             super::write_scenario(dir, &name, &scenario_of(*x, false, seed)?)?;
         }
     }
-    let one = |x, noise, s| run(scenario_of(x, noise, s)?);
+    let memo = WeightsMemo::default();
+    let one = |x, noise, s| run(scenario_of(x, noise, s)?, &memo);
     let jobs: Vec<(f64, bool, u64)> = xs
         .iter()
         .flat_map(|x| {

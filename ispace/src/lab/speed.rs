@@ -47,11 +47,12 @@ pub fn main(a: Args) -> anyhow::Result<()> {
         let mut a2: Vec<String> = args.iter().map(|s| s.to_string()).collect();
         a2.extend(["--seed".into(), a.common.seed.to_string()]);
         let ra = resolve(scenario(&a2)?)?;
+        let weights = common::baseline::weights(&ra);
         let mut walls = Vec::new();
         let mut sim_s = 0.0;
         for _ in 0..reps {
             let t = Instant::now();
-            let o = crate::sim::simulate(&ra, |_| {})?;
+            let o = crate::sim::simulate(&ra, &weights, |_| {})?;
             walls.push(t.elapsed().as_secs_f64());
             sim_s = o.summary.j2;
         }
