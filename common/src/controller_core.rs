@@ -29,6 +29,7 @@ use crate::reservoir::Reservoir;
 use crate::tracker::{
     PpParams, PurePursuit, QcParams, QuadraticCurve, Tracker, VectorPursuit, VpParams,
 };
+use crate::ugv::DiffDrive;
 use crate::wire::secs_to_ns;
 use crate::wire::{
     self, ControlPacket, Header, Packet, Plan, ReferencePacket, SensorPacket, FLAG_DONE,
@@ -77,9 +78,8 @@ pub struct ControllerConfig {
     pub gsm: GsmConfig,
     /// Which middleware each session runs.
     pub middleware: MiddlewareSpec,
-    /// Wheel radius and half track (m), to turn reported wheel speeds into `(v, omega)`.
-    pub wheel_radius: f64,
-    pub half_track: f64,
+    /// The robot's kinematics, to turn reported wheel speeds into `(v, omega)`.
+    pub drive: DiffDrive,
     /// Arrival radius (m) on the measured pose; then the reply is STOP with `FLAG_DONE`.
     pub goal_radius: f64,
     /// Most sessions held at once; new plants beyond it are dropped (`session_table_full`)
@@ -597,11 +597,7 @@ fn decide<A>(
         s.last_rtt_seq = sensor.rtt_sample_seq;
         mw.handle_rtt(sensor.last_rtt_s.min(RTT_CEILING));
     }
-    let [w_r, w_l] = sensor.wheel_speeds;
-    let measured_vel = Command::new(
-        cfg.wheel_radius * (w_r + w_l) / 2.0,
-        cfg.wheel_radius * (w_r - w_l) / (2.0 * cfg.half_track),
-    );
+    let measured_vel = cfg.drive.body_velocity(sensor.wheel_speeds);
     let pose = sensor.pose;
     let sample_t = sensor.sample_time_ns as f64 * 1e-9;
     // The sample reports the RTT of the command the robot applies: its prediction is

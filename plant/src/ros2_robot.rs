@@ -80,9 +80,8 @@ pub struct Ros2Robot {
     cmd: Command,
     max_age: f64,
     stale: bool,
-    /// Wheel radius and half track (m).
-    r: f64,
-    b1: f64,
+    /// The robot's kinematics (its wheel radius and half track).
+    drive: common::ugv::DiffDrive,
     publisher: CmdPublisher,
     published: u64,
     publish_errors: u64,
@@ -146,8 +145,7 @@ impl Ros2Robot {
             cmd: Command::STOP,
             max_age,
             stale: true,
-            r: params.r,
-            b1: params.b1,
+            drive: common::ugv::DiffDrive::of(params),
             publisher,
             published: 0,
             publish_errors: 0,
@@ -258,11 +256,7 @@ impl Robot for Ros2Robot {
     }
 
     fn wheel_speeds(&self) -> [f64; 2] {
-        let Command { v, omega } = self.reading.vel;
-        [
-            (v + self.b1 * omega) / self.r,
-            (v - self.b1 * omega) / self.r,
-        ]
+        self.drive.wheel_speeds(self.reading.vel)
     }
 
     fn command(&self) -> Command {

@@ -18,13 +18,12 @@
 //! speeds converge towards the held command's with the PI loop's dynamics.
 
 use crate::geom::{Command, Pose};
-use crate::ugv::{Ugv, UgvParams};
+use crate::ugv::{DiffDrive, Ugv, UgvParams};
 
 /// Reconstruct the robot's state from a sensor packet (see the module doc).
 pub fn reconstruct(params: &UgvParams, pose: Pose, measured: Command) -> Ugv {
     let p = params;
-    let w_r = (measured.v + p.b1 * measured.omega) / p.r;
-    let w_l = (measured.v - p.b1 * measured.omega) / p.r;
+    let [w_r, w_l] = DiffDrive::of(p).wheel_speeds(measured);
     let mut ugv = Ugv::new(p.clone(), pose);
     let settle = |w: f64| {
         let i = p.b_motor * p.n_a * w / p.k_t;

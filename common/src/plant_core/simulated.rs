@@ -7,7 +7,7 @@
 use super::{PlantConfig, PlantCore, PlantSession, Robot};
 use crate::geom::{Command, Pose};
 use crate::path::Path;
-use crate::ugv::{CameraNoise, OdometryDrift, Prestep, Ugv, UgvParams};
+use crate::ugv::{CameraNoise, DiffDrive, OdometryDrift, Prestep, Ugv, UgvParams};
 
 /// A simulated UGV: its time is the session's to drive (see [`Robot`]).
 #[derive(Debug, Clone)]
@@ -62,7 +62,7 @@ impl Robot for SimulatedUgv {
         }
         if let Some(d) = self.drift.as_mut() {
             let (s, p) = (&self.ugv.state, &self.ugv.params);
-            d.handle_wheels(s.th_r, s.th_l, self.ugv.pose().phi, p.r, p.b1);
+            d.handle_wheels(s.th_r, s.th_l, self.ugv.pose().phi, DiffDrive::of(p));
         }
     }
 

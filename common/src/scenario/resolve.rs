@@ -8,7 +8,7 @@ use crate::controller_core::{ControllerConfig, TrackerKind};
 use crate::path::Path;
 use crate::plant_core::PlantConfig;
 use crate::rtt::{DirImpairments, Impairments, RttModel, RttSpec, SplitPolicy};
-use crate::ugv::UgvParams;
+use crate::ugv::{DiffDrive, UgvParams};
 use std::sync::Arc;
 
 /// What a reader of files returns: the file's bytes, or why it could not be read.
@@ -200,8 +200,7 @@ impl Resolved {
             tracker,
             gsm,
             middleware: self.middleware_spec(),
-            wheel_radius: self.robot.r,
-            half_track: self.robot.b1,
+            drive: DiffDrive::of(&self.robot),
             goal_radius: s.goal_radius,
             max_sessions: c.max_sessions,
             session_idle: c.session_idle,

@@ -82,7 +82,7 @@ fn shared_settings_reach_both_roles() {
     );
     assert_eq!((p.goal_radius, c.goal_radius), (0.2, 0.2));
     assert_eq!(c.path.name(), "halfcircle");
-    assert_eq!(c.wheel_radius, r.robot.r);
+    assert_eq!(c.drive.r(), r.robot.r);
 }
 
 #[test]

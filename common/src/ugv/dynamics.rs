@@ -14,7 +14,7 @@
 //! Integration vector order ([`X`]): `[x, y, th_r, th_l, w_r, w_l, q_r, q_l, z_r, z_l]`;
 //! [`Model::to_x`] / [`Model::from_x`] convert from / to [`UgvState`] (which holds `i`).
 
-use super::{UgvParams, UgvState};
+use super::{DiffDrive, UgvParams, UgvState};
 use crate::geom::Command;
 use nalgebra::SVector;
 
@@ -31,10 +31,8 @@ pub const I_L: usize = 7;
 pub struct Model {
     /// Initial heading (rad).
     pub phi0: f64,
-    /// `r/(2 b1)`: heading per unit wheel-angle difference.
-    pub c: f64,
-    pub r: f64,
-    pub b1: f64,
+    /// Wheel radius `r` and half track `b1` (`super::DiffDrive`).
+    pub drive: DiffDrive,
     /// Effective translational mass, reflected rotor inertia included (kg):
     /// `m_c + 2 m_w + 2 (I_w + J_motor N_a^2)/r^2`.
     pub m_v: f64,
@@ -78,10 +76,8 @@ impl Model {
         let torque_per_amp = p.n_a * p.k_t;
         let damping = p.b_motor * p.n_a * p.n_a;
         let emf = p.k_e * p.n_a;
-        let w_ref = [
-            (cmd.v + p.b1 * cmd.omega) / p.r,
-            (cmd.v - p.b1 * cmd.omega) / p.r,
-        ];
+        let drive = DiffDrive::of(p);
+        let w_ref = drive.wheel_speeds(cmd);
         // Fastest non-stiff rates, per wheel, for the smaller of the two modal inertias
         // (straight: M_v r^2/2, turning: M_omega r^2/(2 b1^2)); the current is taken as
         // quasi-static (its own decay is integrated exactly).
@@ -97,9 +93,7 @@ impl Model {
         };
         Self {
             phi0,
-            c: p.r / (2.0 * p.b1),
-            r: p.r,
-            b1: p.b1,
+            drive,
             m_v,
             m_omega,
             mcd: p.m_c * (-p.b2),
@@ -155,8 +149,8 @@ impl Model {
     #[inline]
     pub fn body_accel(&self, v: f64, omega: f64, t_r: f64, t_l: f64) -> (f64, f64) {
         let dv = (self.mcd * omega * omega + (t_r + t_l) * self.inv_radius) * self.inv_m_v;
-        let domega =
-            (self.b1 * (t_r - t_l) * self.inv_radius - self.mcd * omega * v) * self.inv_m_omega;
+        let domega = (self.drive.b1() * (t_r - t_l) * self.inv_radius - self.mcd * omega * v)
+            * self.inv_m_omega;
         (dv, domega)
     }
 
@@ -170,7 +164,7 @@ impl Model {
     /// Heading `phi = phi_0 + r/(2 b1) (th_r - th_l)` of an integration vector (rad).
     #[inline]
     pub fn heading(&self, s: &X) -> f64 {
-        self.phi0 + self.c * (s[2] - s[3])
+        self.phi0 + self.drive.heading(s[2], s[3])
     }
 
     /// [`rhs`](Self::rhs) given `(sin, cos)` of [`heading`](Self::heading)`(s)`, so that
@@ -178,8 +172,9 @@ impl Model {
     #[inline]
     pub fn rhs_with(&self, s: &X, (sin, cos): (f64, f64)) -> X {
         let (w_r, w_l, q_r, q_l) = (s[4], s[5], s[6], s[7]);
-        let v = self.r * (w_r + w_l) * 0.5;
-        let omega = self.c * (w_r - w_l);
+        // v as the measurement's; omega as the heading's rate (`DiffDrive::heading`).
+        let v = self.drive.body_velocity([w_r, w_l]).v;
+        let omega = self.drive.heading(w_r, w_l);
         let (v_r, dz_r, sat_r) = self.pi(self.w_ref[0], w_r, s[8]);
         let (v_l, dz_l, sat_l) = self.pi(self.w_ref[1], w_l, s[9]);
         let (i_r, i_l) = if self.drive_off {
@@ -193,8 +188,10 @@ impl Model {
         let t_r = self.torque_per_amp * i_r - self.damping * w_r;
         let t_l = self.torque_per_amp * i_l - self.damping * w_l;
         let (dv, domega) = self.body_accel(v, omega, t_r, t_l);
-        let dw_r = (dv + self.b1 * domega) * self.inv_radius;
-        let dw_l = (dv - self.b1 * domega) * self.inv_radius;
+        // Times 1/r, not over r as `DiffDrive::wheel_speeds` (the inner loop's own rounding).
+        let b1 = self.drive.b1();
+        let dw_r = (dv + b1 * domega) * self.inv_radius;
+        let dw_l = (dv - b1 * domega) * self.inv_radius;
         let (dq_r, dq_l, dz_r, dz_l) = if self.drive_off {
             (0.0, 0.0, 0.0, 0.0)
         } else {

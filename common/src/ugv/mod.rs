@@ -65,6 +65,7 @@
 
 pub mod dynamics;
 pub mod integrator;
+mod kinematics;
 mod noise;
 mod params;
 /// A TOML error of `text` as one line without its content ([`params`]).
@@ -72,6 +73,7 @@ pub(crate) use params::one_line as params_line;
 mod prestep;
 pub mod response;
 
+pub use kinematics::DiffDrive;
 pub use prestep::Prestep;
 pub use response::{calibrate_pi, response_time, step_response_time, T63_TARGET};
 
@@ -218,11 +220,11 @@ impl Ugv {
 
     /// Output `y = [x, y, phi]`, `phi = phi_0 + r/(2 b1) (th_r - th_l)` (not wrapped).
     pub fn pose(&self) -> Pose {
-        let p = &self.params;
+        let k = DiffDrive::of(&self.params);
         Pose {
             x: self.state.x,
             y: self.state.y,
-            phi: self.phi0 + p.r / (2.0 * p.b1) * (self.state.th_r - self.state.th_l),
+            phi: self.phi0 + k.heading(self.state.th_r, self.state.th_l),
         }
     }
 
@@ -234,11 +236,7 @@ impl Ugv {
     /// Actual body velocity `(v, omega)` from the wheel speeds:
     /// `v = r (w_r + w_l)/2`, `omega = r (w_r - w_l)/(2 b1)`.
     pub fn body_velocity(&self) -> Command {
-        let p = &self.params;
-        Command {
-            v: p.r * (self.state.w_r + self.state.w_l) / 2.0,
-            omega: p.r * (self.state.w_r - self.state.w_l) / (2.0 * p.b1),
-        }
+        DiffDrive::of(&self.params).body_velocity(self.wheel_speeds())
     }
 
     /// Kinetic energy of the whole robot (J), including the reflected rotor inertia.

@@ -1,7 +1,7 @@
 //! Camera measurement noise (Chapter II): uniform, pixel-quantisation-like errors on the
 //! measured pose.
 
-use super::CameraNoise;
+use super::{CameraNoise, DiffDrive};
 use crate::geom::Pose;
 use rand::Rng;
 
@@ -62,8 +62,9 @@ impl OdometryDrift {
     }
 
     /// The wheels have turned to `th_r`, `th_l` (rad) with the robot at heading `phi`:
-    /// add the error of this increment (radius `r`, half track `b1`).
-    pub fn handle_wheels(&mut self, th_r: f64, th_l: f64, phi: f64, r: f64, b1: f64) {
+    /// add the error of this increment (the wheels' radius and half track: `drive`).
+    pub fn handle_wheels(&mut self, th_r: f64, th_l: f64, phi: f64, drive: DiffDrive) {
+        let (r, b1) = (drive.r(), drive.b1());
         let Some((r0, l0)) = self.wheels.replace((th_r, th_l)) else {
             return;
         };
@@ -90,24 +91,24 @@ mod tests {
     fn odometry_drifts_with_the_distance_driven_and_not_at_rest() {
         let mut d = OdometryDrift::encoders(3);
         for _ in 0..100 {
-            d.handle_wheels(0.0, 0.0, 0.0, 0.036, 0.0865);
+            d.handle_wheels(0.0, 0.0, 0.0, DiffDrive::new(0.036, 0.0865));
         }
         assert_eq!(d.error(), Pose::default(), "no motion, no error");
         // 100 wheel radians (3.6 m) in 1,000 increments: an error of millimetres, not zero.
         for k in 1..=1000 {
             let th = k as f64 * 0.1;
-            d.handle_wheels(th, th, 0.0, 0.036, 0.0865);
+            d.handle_wheels(th, th, 0.0, DiffDrive::new(0.036, 0.0865));
         }
         let e = d.error();
         let pos = e.x.hypot(e.y);
         assert!(pos > 1e-5 && pos < 0.036, "{e:?}");
         let mut again = OdometryDrift::encoders(3);
         for _ in 0..100 {
-            again.handle_wheels(0.0, 0.0, 0.0, 0.036, 0.0865);
+            again.handle_wheels(0.0, 0.0, 0.0, DiffDrive::new(0.036, 0.0865));
         }
         for k in 1..=1000 {
             let th = k as f64 * 0.1;
-            again.handle_wheels(th, th, 0.0, 0.036, 0.0865);
+            again.handle_wheels(th, th, 0.0, DiffDrive::new(0.036, 0.0865));
         }
         assert_eq!(again.error(), e, "deterministic for a seed");
     }
