@@ -10,10 +10,10 @@ use clap::Args;
 use common::geom::Command;
 use common::plant_core::{Robot, SimulatedUgv};
 use common::ugv::CameraNoise;
+use ros2::msgs::{Odometry, TfMessage};
+use ros2::{Ros2Args, Ros2Node};
 use shell::cli::{PlantFlags, RunFlags, ScenarioArgs};
 use shell::exit::config_err;
-use shell::ros2::msgs::{Odometry, TfMessage};
-use shell::ros2::{Ros2Args, Ros2Node};
 use shell::Clock;
 use std::io::Write;
 use std::path::PathBuf;
@@ -147,7 +147,7 @@ pub fn main(o: RobotOptions) -> anyhow::Result<()> {
                 s.advance();
                 (s.robot.measure(), s.robot.body_velocity())
             };
-            let stamp = shell::ros2::msgs::stamp_now();
+            let stamp = ros2::msgs::stamp_now();
             if let Err(e) = odom.publish(Odometry::planar(stamp, pose, vel)) {
                 tracing::warn!("odometry: {e:?}");
             }

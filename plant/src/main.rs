@@ -98,7 +98,7 @@ struct Cli {
     #[arg(long, default_value_t = 10.0)]
     odom_wait: f64,
     #[command(flatten)]
-    ros: shell::ros2::Ros2Args,
+    ros: ros2::Ros2Args,
     #[command(flatten)]
     scenario: ScenarioArgs,
 }

@@ -21,8 +21,8 @@
 use common::geom::{Command, Pose};
 use common::plant_core::Robot;
 use common::ugv::UgvParams;
+use ros2::{msgs::Odometry, CmdPublisher, Listener, Ros2Args, Ros2Error, Ros2Node};
 use serde::Serialize;
-use shell::ros2::{msgs::Odometry, CmdPublisher, Listener, Ros2Args, Ros2Error, Ros2Node};
 use shell::Clock;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Condvar, Mutex};

@@ -12,7 +12,6 @@ pub mod mmsg;
 pub mod out;
 pub mod outcome;
 pub mod pm_qos;
-pub mod ros2;
 pub mod sanity;
 pub mod sched;
 pub mod signal;

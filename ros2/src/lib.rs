@@ -55,7 +55,7 @@ impl Ros2Args {
     /// Check the names: one error line naming the flag (exit 2).
     pub fn validate(&self) -> anyhow::Result<()> {
         let bad = |flag: &str, v: &str, e: &dyn std::fmt::Debug| {
-            crate::exit::config_err(format!("{flag} {v}"), format!("not a ROS 2 name ({e:?})"))
+            shell::exit::config_err(format!("{flag} {v}"), format!("not a ROS 2 name ({e:?})"))
         };
         NodeName::new(&self.node_namespace(), "ispace")
             .map_err(|e| bad("--namespace", &self.namespace, &e))?;
@@ -302,7 +302,7 @@ impl Listener {
                         match sub.take() {
                             Ok(Some((m, info))) => {
                                 let delivery = info.source_timestamp().map(|t| {
-                                    (crate::mmsg::realtime_ns() - t.to_nanos() as i128) as f64
+                                    (shell::mmsg::realtime_ns() - t.to_nanos() as i128) as f64
                                         * 1e-9
                                 });
                                 f(m, delivery)
