@@ -3,8 +3,8 @@
 //! flaw, applied at its socket. Hidden from `--help`: it exists so that a test can show
 //! each conformance case catching its own flaw. Set once, by `main`, before the run.
 
-use common::auth::{self, Key};
-use common::wire::{self, Packet, FLAG_DONE};
+use proto::auth::{self, Key};
+use proto::wire::{self, Packet, FLAG_DONE};
 use std::sync::OnceLock;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]

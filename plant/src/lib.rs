@@ -232,7 +232,7 @@ pub async fn run_session<R: Robot>(
     // The instant of the last tick, until its sample (if any) has been sent.
     let mut tick_at: Option<f64> = None;
     // One drop reason taking every reply (a key that differs) is warned about once.
-    let mut dominance = common::drops::Dominance::new();
+    let mut dominance = proto::drops::Dominance::new();
     let mut next_drop_check = 0.0;
     loop {
         flush(
@@ -325,8 +325,8 @@ pub async fn run_session<R: Robot>(
     Ok((core, timing))
 }
 
-/// Warn once when one drop reason takes the replies ([`common::drops::Dominance`]).
-fn warn_dominant<R: Robot>(d: &mut common::drops::Dominance, core: &PlantSession<R>) {
+/// Warn once when one drop reason takes the replies ([`proto::drops::Dominance`]).
+fn warn_dominant<R: Robot>(d: &mut proto::drops::Dominance, core: &PlantSession<R>) {
     let c = core.counters();
     if let Some(line) = d.check(&c.drops, c.commands_applied) {
         tracing::warn!("plant: {line}");
@@ -408,7 +408,7 @@ async fn flush<R: Robot>(
     let key = core.config().key.clone();
     while let Some(mut pkt) = core.poll_transmit() {
         let now = common::plant_core::secs_to_ns(clock.now());
-        common::auth::stamp_send(key.as_deref(), &mut pkt, now);
+        proto::auth::stamp_send(key.as_deref(), &mut pkt, now);
         fault::outgoing(key.as_deref(), &mut pkt);
         if socket.send_to(&pkt, to).await.is_err() {
             *errors += 1;

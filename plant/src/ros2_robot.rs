@@ -18,9 +18,9 @@
 //! * Odometry that does not decode, or carries a non-finite pose or twist, is not taken
 //!   and is counted ([`BridgeCounters`]).
 
-use common::geom::{Command, Pose};
 use common::plant_core::Robot;
 use common::ugv::UgvParams;
+use proto::geom::{Command, Pose};
 use ros2::{msgs::Odometry, CmdPublisher, Listener, Ros2Args, Ros2Error, Ros2Node};
 use serde::Serialize;
 use shell::Clock;

@@ -12,8 +12,8 @@
 pub mod msgs;
 
 use clap::Args;
-use common::geom::Command;
 use msgs::{Header, Odometry, TfMessage, Twist, TwistStamped};
+use proto::geom::Command;
 use ros2_client::qos::{Durability, History, QosProfile, WhenFull};
 use ros2_client::{
     Context, ContextOptions, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher,

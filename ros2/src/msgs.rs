@@ -5,7 +5,7 @@
 
 pub use common::ros_msgs::*;
 
-/// `geometry_msgs/Pose`, named apart from the runtime's planar [`common::geom::Pose`].
+/// `geometry_msgs/Pose`, named apart from the runtime's planar [`proto::geom::Pose`].
 pub type PoseMsg = Pose;
 
 /// The wall-clock instant as a message stamp (the ROS 2 clock: nanoseconds since the Unix
