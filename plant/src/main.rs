@@ -116,25 +116,7 @@ fn real_main(cli: Cli) -> anyhow::Result<()> {
     if let Some(f) = cli.fault {
         plant::fault::set(f);
     }
-    if cli.fleet.is_some() && cli.ros2 {
-        return Err(config_err(
-            "--ros2",
-            "not available with --fleet (one ROS 2 robot per plant)",
-        ));
-    }
-    if cli.fleet.is_some() && cli.csv.is_some() {
-        return Err(config_err(
-            "--csv",
-            "not available with --fleet (one summary for the fleet)",
-        ));
-    }
-    if cli.fleet.is_some() && (cli.mcap.is_some() || cli.live.is_some()) {
-        return Err(config_err("--mcap/--live", "not available with --fleet"));
-    }
-    if let Some(p) = &cli.mcap {
-        // Fail now, not when the run starts, if the recording cannot be written.
-        shell::out::write(p, b"").map_err(|e| config_err(format!("--mcap {}", p.display()), e))?;
-    }
+    check_modes(&cli)?;
     let resolved = cli.scenario.resolve_endpoint()?;
     let path = (*resolved.path).clone();
     let robot = resolved.robot.clone();
@@ -154,6 +136,123 @@ fn real_main(cli: Cli) -> anyhow::Result<()> {
         shell::out::write(p, b"{}")
             .map_err(|e| config_err(format!("--summary-json {}", p.display()), e))?;
     }
+    let timer = timer_mode(&cli)?;
+    let _pm_qos = shell::pm_qos::hold_unless(cli.no_pm_qos, "plant");
+    if let Some(n) = cli.fleet {
+        let fleet = plant::fleet::FleetRun {
+            n,
+            template: core,
+            robot,
+            path,
+            controller,
+            bind_ip: cli.bind.ip(),
+            timer,
+            stagger: std::time::Duration::from_micros(cli.fleet_stagger_us),
+            sockets: cli.fleet_sockets,
+            warm_up: !cli.no_warm_up,
+        };
+        return run_fleet(&cli, fleet);
+    }
+    if cli.ros2 {
+        check_ros2(&cli, &core)?;
+    }
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .context("tokio runtime")?;
+    // The ROS 2 robot (a zero twist at once, then its first odometry), before the session.
+    let ros2 = match cli.ros2 {
+        true => Some(plant::ros2_robot::Ros2Robot::connect(
+            &cli.ros,
+            &robot,
+            cli.odom_max_age,
+            std::time::Duration::from_secs_f64(cli.odom_wait),
+        )?),
+        false => None,
+    };
+    let wall = std::time::Instant::now();
+    let run = plant::PlantRun {
+        core,
+        robot,
+        path,
+        controller,
+        csv,
+        progress_every: cli.progress,
+        timer,
+        warm_up: !cli.no_warm_up,
+        mcap: (cli.mcap.is_some() || cli.live.is_some()).then(|| plant::record::McapOut {
+            file: cli.mcap.clone(),
+            live: cli.live,
+            live_origins: cli.live_origin.clone(),
+            scenario_toml: resolved.scenario.to_toml(),
+        }),
+    };
+    let (summary, timing, bridge) = rt.block_on(serve(&cli, run, ros2))?;
+    report(&cli, &resolved, summary, &timing, bridge, wall)
+}
+
+/// One plant's session on `cli.bind`: the simulated robot's, or the ROS 2 robot's.
+async fn serve(
+    cli: &Cli,
+    run: plant::PlantRun,
+    ros2: Option<plant::ros2_robot::Ros2Robot>,
+) -> anyhow::Result<(
+    common::plant_core::PlantSummary,
+    plant::PlantTiming,
+    Option<plant::ros2_robot::BridgeCounters>,
+)> {
+    let shutdown = shell::signal::shutdown();
+    let socket = tokio::net::UdpSocket::bind(cli.bind)
+        .await
+        .map_err(|e| config_err(format!("--bind {}", cli.bind), e))?;
+    if run.core.key.is_none() && !cli.bind.ip().is_loopback() {
+        tracing::warn!(
+            bind = %cli.bind,
+            "no --key-file: any host that can reach this port can command the robot"
+        );
+    }
+    tracing::info!(local = %socket.local_addr()?, controller = %run.controller, path = run.path.name(), "plant started");
+    match ros2 {
+        Some(robot) => {
+            let clock = robot.clock();
+            let core = PlantSession::with_robot(run.core.clone(), robot, run.path.clone());
+            let (core, timing) = plant::run_session(socket, run, core, clock, shutdown).await?;
+            Ok::<_, anyhow::Error>((core.summary(), timing, Some(core.robot().counters())))
+        }
+        None => {
+            let (summary, timing) = plant::run_timed(socket, run, shutdown).await?;
+            Ok((summary, timing, None))
+        }
+    }
+}
+
+/// The flags that exclude each other, and the recording's file, checked before anything
+/// runs.
+fn check_modes(cli: &Cli) -> anyhow::Result<()> {
+    if cli.fleet.is_some() && cli.ros2 {
+        return Err(config_err(
+            "--ros2",
+            "not available with --fleet (one ROS 2 robot per plant)",
+        ));
+    }
+    if cli.fleet.is_some() && cli.csv.is_some() {
+        return Err(config_err(
+            "--csv",
+            "not available with --fleet (one summary for the fleet)",
+        ));
+    }
+    if cli.fleet.is_some() && (cli.mcap.is_some() || cli.live.is_some()) {
+        return Err(config_err("--mcap/--live", "not available with --fleet"));
+    }
+    if let Some(p) = &cli.mcap {
+        // Fail now, not when the run starts, if the recording cannot be written.
+        shell::out::write(p, b"").map_err(|e| config_err(format!("--mcap {}", p.display()), e))?;
+    }
+    Ok(())
+}
+
+/// The sampling timer `--timer` chooses (by default precise, tokio's for a fleet).
+fn timer_mode(cli: &Cli) -> anyhow::Result<plant::TimerMode> {
     let default_timer = if cli.fleet.is_some() {
         "tokio"
     } else {
@@ -171,136 +270,83 @@ fn real_main(cli: Cli) -> anyhow::Result<()> {
             ))
         }
     };
-    let _pm_qos = shell::pm_qos::hold_unless(cli.no_pm_qos, "plant");
-    let rt = tokio::runtime::Builder::new_current_thread()
+    Ok(timer)
+}
+
+/// `--fleet`: the fleet's plants on every core, its summary written.
+fn run_fleet(cli: &Cli, fleet: plant::fleet::FleetRun) -> anyhow::Result<()> {
+    if cli.fleet_sockets.is_some_and(|k| k == 0 || k > fleet.n) {
+        return Err(config_err(
+            format!("--fleet-sockets {}", cli.fleet_sockets.unwrap_or(0)),
+            "expected 1 to N (the number of plants) sockets",
+        ));
+    }
+    if fleet.n == 0 || fleet.n > 100_000 {
+        return Err(config_err(
+            format!("--fleet {}", fleet.n),
+            "expected 1 to 100000 plants",
+        ));
+    }
+    // The fleet's plants are independent tasks: spread them over every core.
+    let threads = cli
+        .fleet_threads
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let mt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(threads.max(1))
         .enable_all()
         .build()
         .context("tokio runtime")?;
-    if let Some(n) = cli.fleet {
-        if cli.fleet_sockets.is_some_and(|k| k == 0 || k > n) {
-            return Err(config_err(
-                format!("--fleet-sockets {}", cli.fleet_sockets.unwrap_or(0)),
-                "expected 1 to N (the number of plants) sockets",
-            ));
-        }
-        if n == 0 || n > 100_000 {
-            return Err(config_err(
-                format!("--fleet {n}"),
-                "expected 1 to 100000 plants",
-            ));
-        }
-        let fleet = plant::fleet::FleetRun {
-            n,
-            template: core,
-            robot,
-            path,
-            controller,
-            bind_ip: cli.bind.ip(),
-            timer,
-            stagger: std::time::Duration::from_micros(cli.fleet_stagger_us),
-            sockets: cli.fleet_sockets,
-            warm_up: !cli.no_warm_up,
-        };
-        // The fleet's plants are independent tasks: spread them over every core.
-        let threads = cli
-            .fleet_threads
-            .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
-        let mt = tokio::runtime::Builder::new_multi_thread()
-            .worker_threads(threads.max(1))
-            .enable_all()
-            .build()
-            .context("tokio runtime")?;
-        drop(rt);
-        let shutdown = {
-            let _in_runtime = mt.enter();
-            shell::signal::shutdown()
-        };
-        let summary = mt.block_on(plant::fleet::run_fleet(fleet, shutdown))?;
-        tracing::info!(
-            plants = summary.plants,
-            samples = summary.samples,
-            applied = summary.commands_applied,
-            resends = summary.resends,
-            "fleet finished, robots stopped"
-        );
-        if let Some(p) = &cli.summary_json {
-            let text = serde_json::to_string(&summary)?;
-            shell::out::write(p, text).with_context(|| format!("writing {}", p.display()))?;
-        }
-        return Ok(());
-    }
-    if cli.ros2 {
-        cli.ros.validate()?;
-        if core.noise_seed.is_some() {
-            tracing::warn!(
-                "--noise is the simulated camera's: a ROS 2 robot reports its own odometry"
-            );
-        }
-        if !(cli.odom_max_age.is_finite() && cli.odom_max_age > 0.0) {
-            return Err(config_err(
-                format!("--odom-max-age {}", cli.odom_max_age),
-                "expected a positive number of seconds",
-            ));
-        }
-        if !(cli.odom_wait.is_finite() && cli.odom_wait >= 0.0) {
-            return Err(config_err(
-                format!("--odom-wait {}", cli.odom_wait),
-                "expected a non-negative number of seconds",
-            ));
-        }
-    }
-    // The ROS 2 robot (a zero twist at once, then its first odometry), before the session.
-    let ros2 = match cli.ros2 {
-        true => Some(plant::ros2_robot::Ros2Robot::connect(
-            &cli.ros,
-            &robot,
-            cli.odom_max_age,
-            std::time::Duration::from_secs_f64(cli.odom_wait),
-        )?),
-        false => None,
+    let shutdown = {
+        let _in_runtime = mt.enter();
+        shell::signal::shutdown()
     };
-    let wall = std::time::Instant::now();
-    let (mut summary, timing, bridge) = rt.block_on(async {
-        let shutdown = shell::signal::shutdown();
-        let socket = tokio::net::UdpSocket::bind(cli.bind)
-            .await
-            .map_err(|e| config_err(format!("--bind {}", cli.bind), e))?;
-        if core.key.is_none() && !cli.bind.ip().is_loopback() {
-            tracing::warn!(
-                bind = %cli.bind,
-                "no --key-file: any host that can reach this port can command the robot"
-            );
-        }
-        tracing::info!(local = %socket.local_addr()?, %controller, path = path.name(), "plant started");
-        let run = plant::PlantRun {
-            core,
-            robot,
-            path,
-            controller,
-            csv,
-            progress_every: cli.progress,
-            timer,
-            warm_up: !cli.no_warm_up,
-            mcap: (cli.mcap.is_some() || cli.live.is_some()).then(|| plant::record::McapOut {
-                file: cli.mcap.clone(),
-                live: cli.live,
-                live_origins: cli.live_origin.clone(),
-                scenario_toml: resolved.scenario.to_toml(),
-            }),
-        };
-        match ros2 {
-            Some(robot) => {
-                let clock = robot.clock();
-                let core = PlantSession::with_robot(run.core.clone(), robot, run.path.clone());
-                let (core, timing) = plant::run_session(socket, run, core, clock, shutdown).await?;
-                Ok::<_, anyhow::Error>((core.summary(), timing, Some(core.robot().counters())))
-            }
-            None => {
-                let (summary, timing) = plant::run_timed(socket, run, shutdown).await?;
-                Ok((summary, timing, None))
-            }
-        }
-    })?;
+    let summary = mt.block_on(plant::fleet::run_fleet(fleet, shutdown))?;
+    tracing::info!(
+        plants = summary.plants,
+        samples = summary.samples,
+        applied = summary.commands_applied,
+        resends = summary.resends,
+        "fleet finished, robots stopped"
+    );
+    if let Some(p) = &cli.summary_json {
+        let text = serde_json::to_string(&summary)?;
+        shell::out::write(p, text).with_context(|| format!("writing {}", p.display()))?;
+    }
+    Ok(())
+}
+
+/// The ROS 2 bridge's own settings.
+fn check_ros2(cli: &Cli, core: &common::plant_core::PlantConfig) -> anyhow::Result<()> {
+    cli.ros.validate()?;
+    if core.noise_seed.is_some() {
+        tracing::warn!("--noise is the simulated camera's: a ROS 2 robot reports its own odometry");
+    }
+    if !(cli.odom_max_age.is_finite() && cli.odom_max_age > 0.0) {
+        return Err(config_err(
+            format!("--odom-max-age {}", cli.odom_max_age),
+            "expected a positive number of seconds",
+        ));
+    }
+    if !(cli.odom_wait.is_finite() && cli.odom_wait >= 0.0) {
+        return Err(config_err(
+            format!("--odom-wait {}", cli.odom_wait),
+            "expected a non-negative number of seconds",
+        ));
+    }
+    Ok(())
+}
+
+/// Log the run's outcome and write `--summary-json`: the core's summary, the outcome,
+/// the real-time figures, the bridge's counters and the scenario.
+fn report(
+    cli: &Cli,
+    resolved: &common::scenario::Resolved,
+    summary: common::plant_core::PlantSummary,
+    timing: &plant::PlantTiming,
+    bridge: Option<plant::ros2_robot::BridgeCounters>,
+    wall: std::time::Instant,
+) -> anyhow::Result<()> {
+    let mut summary = summary;
     summary.middleware = resolved.scenario.controller.middleware.to_string();
     summary.rtt_model = resolved.scenario.network.rtt_label();
     let mut v = serde_json::to_value(&summary)?;
@@ -324,7 +370,7 @@ fn real_main(cli: Cli) -> anyhow::Result<()> {
     if let Some(p) = &cli.summary_json {
         // The core's summary plus the real-time figures (tick_late_*, cmd_latency_*, cpu).
         if let (serde_json::Value::Object(m), serde_json::Value::Object(t)) =
-            (&mut v, serde_json::to_value(&timing)?)
+            (&mut v, serde_json::to_value(timing)?)
         {
             m.extend(t);
             m.insert("cpu_s".into(), plant::process_cpu_s().into());
