@@ -5,8 +5,8 @@
 
 mod taken;
 
-use common::auth::{self, Key};
-use common::wire::{self, Packet, FLAG_DONE};
+use proto::auth::{self, Key};
+use proto::wire::{self, Packet, FLAG_DONE};
 use std::sync::{Mutex, OnceLock};
 use std::time::{Duration, Instant};
 use taken::{Seen, Skip};
