@@ -2,18 +2,21 @@
 # Runs the dissertation's Set A (and A + 0.35 s) over real UDP with `ispace run` and prints a
 # markdown table beside the published values (dissertation Chapter V;
 # docs/RESULTS.md). Real time: about 7 minutes; virtual time (`sim`): well under a second.
-# Usage: scripts/set-a.sh [run|sim] [SEED]   (outputs in out/set-a-<mode>-<seed>/)
+# Usage: scripts/set-a.sh [run|sim] [SEED] [LOOP]   (outputs in out/set-a-<mode>-<seed>-<loop>/)
 # `run` is real processes over real UDP in real time; `sim` the same cores in virtual time.
+# LOOP is `periodic` (the runtime's default, the loop of the dissertation's Set A) or
+# `stop-and-wait` (docs/RESULTS.md, "Which loop is the dissertation's").
 set -euo pipefail
 cd "$(dirname "$0")/.."
 mode=${1:-run}
 seed=${2:-1}
+loop=${3:-periodic}
 cargo build --release --quiet --workspace --bins
-out=out/set-a-$mode-$seed
+out=out/set-a-$mode-$seed-$loop
 mkdir -p "$out"
 run() { # name, args...
   local name=$1; shift
-  target/release/ispace "$mode" --quiet --seed "$seed" --out "$out/$name" "$@" >/dev/null
+  target/release/ispace "$mode" --quiet --seed "$seed" --loop "$loop" --out "$out/$name" "$@" >/dev/null
   echo "$name" >&2
 }
 run a-nodelay      --rtt none --middleware none

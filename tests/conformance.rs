@@ -233,7 +233,9 @@ fn against_our_plant_and_broken_ones() {
     for extra in [&[][..], &keyed[..], &stream[..]] {
         let run = test_plant(extra, |addr| {
             let to = addr.to_string();
-            plant(&to, "127.0.0.1:0", &[&["--path", "turn90"], extra].concat())
+            // The plant tester checks the stop-and-wait loop's rules (PROTOCOL.md §11.1).
+            let lp = ["--path", "turn90", "--loop", "stop-and-wait"];
+            plant(&to, "127.0.0.1:0", &[&lp[..], extra].concat())
         });
         run.print(&format!("our plant {extra:?}"));
         let mut na = Vec::new();

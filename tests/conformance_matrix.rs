@@ -220,7 +220,8 @@ fn run_plant(fault: Option<&str>, keyed: bool) -> Vec<(String, String, String)> 
         .find_map(|l| l.ok()?.strip_prefix("listening on ")?.trim().parse().ok())
         .expect("the tester's address");
     std::thread::spawn(move || lines.for_each(drop));
-    let mut args = vec!["--path", "turn90"];
+    // The plant tester checks the stop-and-wait loop's rules (PROTOCOL.md §11.1).
+    let mut args = vec!["--path", "turn90", "--loop", "stop-and-wait"];
     args.extend(&key);
     if let Some(f) = fault {
         args.extend(["--fault", f]);
@@ -251,7 +252,8 @@ fn run(fault: Option<&str>, keyed: bool) -> Vec<(String, String, String)> {
     } else {
         vec![]
     };
-    let mut args = vec!["--path", "turn90"];
+    // The plant tester checks the stop-and-wait loop's rules (PROTOCOL.md §11.1).
+    let mut args = vec!["--path", "turn90", "--loop", "stop-and-wait"];
     args.extend(&key);
     if let Some(f) = fault {
         args.extend(["--fault", f]);

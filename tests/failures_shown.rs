@@ -111,7 +111,14 @@ fn a_real_run_warns_through_the_proxy_and_names_the_delay_it_never_saw() {
         err.contains("--extra-delay 350 is 350 s: milliseconds? Write 350ms or 0.35"),
         "{err}"
     );
-    assert!(err.contains("3 in flight at shutdown"), "{err}");
+    // Every sample sent (one a tick in the default periodic loop) is still held at the end.
+    let held: u64 = err
+        .split(" in flight at shutdown")
+        .next()
+        .and_then(|head| head.rsplit(' ').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or(0);
+    assert!(held > 100, "{held} held: {err}");
     assert_missed(code, &out, &err, &s, "no_command");
 }
 

@@ -70,9 +70,11 @@ fn gsm_beats_no_middleware_under_ispace_delay() {
     for s in [&none, &gsm] {
         assert_eq!(s["reached_goal"], true, "{s}");
         let mean = s["rtt_mean_s"].as_f64().unwrap();
-        // Injected mean 0.2369 s; this VM's scheduler stalls add a few ms on average.
+        // Injected mean 0.2369 s; this VM's scheduler stalls add a few ms on average. In
+        // the periodic loop (the default) the plant times the samples answered, which
+        // skip the slow draws the controller drops as stale: about 7 ms less (sim 0.2309).
         assert!(
-            (0.230..0.275).contains(&mean),
+            (0.222..0.275).contains(&mean),
             "plant-observed RTT mean {mean}"
         );
     }
@@ -82,11 +84,11 @@ fn gsm_beats_no_middleware_under_ispace_delay() {
         j_gsm < j_none,
         "GSM J {j_gsm} not below unprotected J {j_none}"
     );
-    // Measured over real UDP here: GSM J 2.1-2.9 run alone, 4.8 once in CI beside another
-    // real-time test (since serialised); unprotected J 25-31 (docs/RESULTS.md). The shape
+    // The periodic loop (the default), seed 2 over real UDP here: GSM J about 0.8,
+    // unprotected J 7.2 (virtual time, seed 1: 0.82 and 9.35; docs/RESULTS.md). The shape
     // of the dissertation's Chapter V results: GSM recovers most of what the delay costs.
-    assert!(j_gsm < 6.0, "GSM J {j_gsm}");
-    assert!(j_none > 10.0, "unprotected J {j_none}");
+    assert!(j_gsm < 2.0, "GSM J {j_gsm}");
+    assert!(j_none > 4.0, "unprotected J {j_none}");
     assert!(
         (j_none - j_gsm) / (j_none - 1.0) > 0.6,
         "GSM recovers only part of the delay's cost: J {j_gsm} vs {j_none}"

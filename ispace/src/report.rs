@@ -144,9 +144,19 @@ fn plot(
 /// What J means, printed under the figures (README, "Reading the result").
 const J_MEANS: &str = "J = w1 J1 + w2 J2: lower is better";
 const J_BASELINE: &str = "; 1 is the zero-delay loop (the weights are normalised on it)";
-/// `ispace sim` of the builtin path, seed 1 (`ispace/src/sim.rs`'s pinned figures).
-const J_TYPICAL: &str = "iSpace delay, builtin path: J about 2.0 with gsm, 1.3 with gsm+, \
-    26 without compensation (docs/RESULTS.md)";
+/// `ispace sim` of the builtin path, seed 1, per loop (`ispace/src/sim.rs`'s pinned figures).
+const J_TYPICAL_PERIODIC: &str = "iSpace delay, builtin path, periodic loop: J about 0.82 with \
+    gsm, 1.07 with gsm+, 9.4 without compensation (docs/RESULTS.md)";
+const J_TYPICAL_STOP_AND_WAIT: &str = "iSpace delay, builtin path, stop-and-wait loop: J about \
+    2.0 with gsm, 1.3 with gsm+, 26 without compensation (docs/RESULTS.md)";
+
+/// The typical figures of the loop the run's scenario names.
+fn j_typical(v: &Value) -> &'static str {
+    match v["scenario"]["plant"]["loop"].as_str() {
+        Some("stop-and-wait") => J_TYPICAL_STOP_AND_WAIT,
+        _ => J_TYPICAL_PERIODIC,
+    }
+}
 
 /// The result table printed at the end of a run.
 fn result_text(v: &Value, outcome: &shell::outcome::Outcome, out: &FsPath) -> String {
@@ -198,7 +208,7 @@ fn result_text(v: &Value, outcome: &shell::outcome::Outcome, out: &FsPath) -> St
         J_BASELINE
     };
     let _ = writeln!(t, "                 {J_MEANS}{baseline}");
-    let _ = writeln!(t, "                 {J_TYPICAL}");
+    let _ = writeln!(t, "                 {}", j_typical(v));
     let _ = writeln!(
         t,
         "  RTT (plant)    mean {:.1} ms  p50 {:.1}  p99 {:.1}  min {:.1}  max {:.1}  (n {})",

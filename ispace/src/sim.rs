@@ -191,9 +191,43 @@ mod tests {
     use crate::lab::{resolve, scenario};
     use common::rtt::RateLimit;
 
+    /// A run in the stop-and-wait loop: the tests below pin its behaviour (resends, one
+    /// round trip per RTT) and its figures, measured in that loop.
     fn sim(argv: &[&str]) -> SimOutcome {
+        let mut all = vec!["--loop", "stop-and-wait"];
+        all.extend_from_slice(argv);
+        sim_default_loop(&all)
+    }
+
+    /// A run in whatever loop `argv` gives (the default's when it names none).
+    fn sim_default_loop(argv: &[&str]) -> SimOutcome {
         let argv: Vec<String> = argv.iter().map(|s| s.to_string()).collect();
         simulate(&resolve(scenario(&argv).unwrap()).unwrap(), |_| {}).unwrap()
+    }
+
+    /// The default loop is the periodic one; its figures, regression pins copied from the
+    /// runs that made the periodic loop the default (docs/RESULTS.md, "Virtual time").
+    #[test]
+    fn the_default_loop_is_periodic_and_keeps_its_figures() {
+        let no_flags: Vec<String> = Vec::new();
+        assert_eq!(
+            scenario(&no_flags).unwrap().plant.loop_mode,
+            common::plant_core::LoopMode::Periodic
+        );
+        let o = sim_default_loop(&[]);
+        assert_eq!(o.summary.j, 0.8177936054634076);
+        assert_eq!(o.summary.resends, 0, "no resend in the periodic loop");
+        let pins = [
+            (&["--middleware", "stream"][..], 0.9625503431472919),
+            (&["--middleware", "gsm+", "--extra-delay", "0.35"][..], 3.6463609361021394),
+            (&["--middleware", "none"][..], 9.350943930259513),
+        ];
+        for (argv, j) in pins {
+            let o = sim_default_loop(argv);
+            assert_eq!(o.summary.j.to_bits(), j.to_bits(), "{argv:?}: J {}", o.summary.j);
+        }
+        // The stop-and-wait loop's own pin, the default before the periodic loop.
+        assert_eq!(sim(&[]).summary.j, 1.9933365901168285);
     }
 
     /// The middleware seam (`common::middleware`) leaves every existing middleware's run

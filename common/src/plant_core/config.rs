@@ -56,12 +56,14 @@ pub enum PlantMode {
 #[serde(rename_all = "kebab-case")]
 pub enum LoopMode {
     /// Event-driven: a sample at the first tick after the last one was answered (or its
-    /// resend timeout passed); one command in flight.
-    #[default]
+    /// resend timeout passed); one command in flight. The gain scheduler's analysis
+    /// (the dissertation's Chapter IV) assumes this loop.
     StopAndWait,
     /// Time-driven: a sample at every tick, every sample answered, several commands in
     /// flight; the newest by its echoed sample applies, an older one is dropped
-    /// (`superseded`). No resends.
+    /// (`superseded`). No resends. The default: the loop of the dissertation's Set A
+    /// simulation (Chapter V, Table 5; docs/RESULTS.md, "Which loop is the dissertation's").
+    #[default]
     Periodic,
 }
 

@@ -55,9 +55,12 @@ struct Job {
     fp: bool,
 }
 
-/// The scenario of one run of the sweep.
+/// The scenario of one run of the sweep: in the stop-and-wait loop, the one command per
+/// delay that Chapter IV's FP analysis assumes.
 fn job_scenario(job: &Job, fp_source: &str) -> anyhow::Result<common::scenario::Scenario> {
     let args: Vec<String> = [
+        "--loop",
+        "stop-and-wait",
         "--path",
         "turn90",
         "--alpha",
