@@ -77,11 +77,13 @@ fn test_controller(addr: SocketAddr, extra: &[&str]) -> Run {
     }
 }
 
-/// `ispace conformance plant --listen 127.0.0.1:0 EXTRA --json`, with the plant under
-/// test started by `start` once the tester listens.
+/// `ispace conformance plant --listen 127.0.0.1:0 --loop stop-and-wait EXTRA --json`, with
+/// the plant under test started by `start` once the tester listens.
 fn test_plant<T>(extra: &[&str], start: impl FnOnce(SocketAddr) -> T) -> Run {
     let mut child = Command::new(bin("ispace"))
         .args(["conformance", "plant", "--listen", "127.0.0.1:0", "--json"])
+        // The broken plants and these expectations are of the stop-and-wait loop.
+        .args(["--loop", "stop-and-wait"])
         .args(extra)
         .env_remove("CARGO")
         .stdout(Stdio::piped())
@@ -238,7 +240,9 @@ fn against_our_plant_and_broken_ones() {
             plant(&to, "127.0.0.1:0", &[&lp[..], extra].concat())
         });
         run.print(&format!("our plant {extra:?}"));
-        let mut na = Vec::new();
+        // The periodic loop's case (§11.5); our plant in that loop is the mutation
+        // matrix's correct periodic run (tests/conformance_matrix.rs).
+        let mut na = vec!["periodic.sampling"];
         if extra != stream {
             na.push("reference.applied");
         }
