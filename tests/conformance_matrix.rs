@@ -436,7 +436,14 @@ fn run_plant(fault: Option<&str>, setup: Setup) -> Vec<(String, String, String)>
     }
     // Both ends in the same loop: the periodic one, or the stop-and-wait loop the cases
     // were written for (the default is periodic).
-    key.extend(["--loop", if periodic { "periodic" } else { "stop-and-wait" }]);
+    key.extend([
+        "--loop",
+        if periodic {
+            "periodic"
+        } else {
+            "stop-and-wait"
+        },
+    ]);
     let mut child = Command::new(bin("ispace"))
         .args(["conformance", "plant", "--listen", "127.0.0.1:0", "--json"])
         .args(&key)
@@ -493,7 +500,14 @@ fn run(fault: Option<&str>, setup: Setup) -> Vec<(String, String, String)> {
     }
     // Both ends in the same loop: the periodic one, or the stop-and-wait loop the cases
     // were written for (the default is periodic).
-    key.extend(["--loop", if periodic { "periodic" } else { "stop-and-wait" }]);
+    key.extend([
+        "--loop",
+        if periodic {
+            "periodic"
+        } else {
+            "stop-and-wait"
+        },
+    ]);
     let mut args = vec!["--path", "turn90"];
     args.extend(&key);
     if let Some(f) = fault {

@@ -219,13 +219,21 @@ mod tests {
         assert_eq!(o.summary.j, 0.8177936054634076);
         assert_eq!(o.summary.resends, 0, "no resend in the periodic loop");
         let pins = [
-            (&["--middleware", "stream"][..], 0.9625503431472919),
-            (&["--middleware", "gsm+", "--extra-delay", "0.35"][..], 3.6463609361021394),
+            (&["--middleware", "stream"][..], 0.9625503431472919_f64),
+            (
+                &["--middleware", "gsm+", "--extra-delay", "0.35"][..],
+                3.6463609361021394,
+            ),
             (&["--middleware", "none"][..], 9.350943930259513),
         ];
         for (argv, j) in pins {
             let o = sim_default_loop(argv);
-            assert_eq!(o.summary.j.to_bits(), j.to_bits(), "{argv:?}: J {}", o.summary.j);
+            assert_eq!(
+                o.summary.j.to_bits(),
+                j.to_bits(),
+                "{argv:?}: J {}",
+                o.summary.j
+            );
         }
         // The stop-and-wait loop's own pin, the default before the periodic loop.
         assert_eq!(sim(&[]).summary.j, 1.9933365901168285);
