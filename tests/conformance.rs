@@ -77,11 +77,13 @@ fn test_controller(addr: SocketAddr, extra: &[&str]) -> Run {
     }
 }
 
-/// `ispace conformance plant --listen 127.0.0.1:0 EXTRA --json`, with the plant under
-/// test started by `start` once the tester listens.
+/// `ispace conformance plant --listen 127.0.0.1:0 --loop stop-and-wait EXTRA --json`, with
+/// the plant under test started by `start` once the tester listens.
 fn test_plant<T>(extra: &[&str], start: impl FnOnce(SocketAddr) -> T) -> Run {
     let mut child = Command::new(bin("ispace"))
         .args(["conformance", "plant", "--listen", "127.0.0.1:0", "--json"])
+        // The broken plants and these expectations are of the stop-and-wait loop.
+        .args(["--loop", "stop-and-wait"])
         .args(extra)
         .env_remove("CARGO")
         .stdout(Stdio::piped())
@@ -233,7 +235,9 @@ fn against_our_plant_and_broken_ones() {
     for extra in [&[][..], &keyed[..], &stream[..]] {
         let run = test_plant(extra, |addr| {
             let to = addr.to_string();
-            plant(&to, "127.0.0.1:0", &[&["--path", "turn90"], extra].concat())
+            // The plant tester checks the stop-and-wait loop's rules (PROTOCOL.md §11.1).
+            let lp = ["--path", "turn90", "--loop", "stop-and-wait"];
+            plant(&to, "127.0.0.1:0", &[&lp[..], extra].concat())
         });
         run.print(&format!("our plant {extra:?}"));
         // The periodic loop's case (§11.5); our plant in that loop is the mutation

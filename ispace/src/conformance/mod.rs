@@ -68,7 +68,7 @@ pub struct Common {
     #[arg(long, value_parser = |s: &str| s.parse::<MiddlewareKind>().map_err(|e| e.to_string()))]
     pub middleware: Option<MiddlewareKind>,
     /// The loop the peer runs (docs/PROTOCOL.md §11.5): the plant tester checks a periodic
-    /// plant's samples and commands by the periodic loop's rules [default: stop-and-wait].
+    /// plant's samples and commands by the periodic loop's rules [default: periodic].
     #[arg(long = "loop", value_parser = |s: &str| s.parse::<LoopMode>())]
     pub loop_mode: Option<LoopMode>,
     /// The plant's sampling period (s), for the periodic loop's sampling case
