@@ -108,7 +108,11 @@ fn sensitivity_grid_covers_the_published_grid_and_the_simulation_agrees_at_small
 #[test]
 fn compare_table_has_every_published_row_and_the_shape_holds() {
     let dir = scratch("lab_compare");
-    let md = lab(&["compare", "--seeds", "1"], &dir);
+    // The stop-and-wait loop: the claims below are of docs/EXPERIMENTS.md's first table.
+    let md = lab(
+        &["compare", "--seeds", "1", "--loop", "stop-and-wait"],
+        &dir,
+    );
     for label in [
         "no delay, no GSM",
         "iSpace delay, no GSM",

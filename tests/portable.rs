@@ -137,11 +137,19 @@ fn three_processes_by_hand_merge_into_one_recording() {
         s["samples"].as_u64().unwrap(),
         s["commands_applied"].as_u64().unwrap(),
     );
-    // Every sample and every command applied has both its ends in one message.
+    // Every sample and every command applied has both its ends in one message, but for the
+    // samples still in flight at the end (one round trip of them in the periodic loop).
     let joined = v["packets_joined"].as_u64().unwrap();
-    assert!(joined >= samples - 1 + applied, "{v} for {s}");
+    let in_flight = v["packets_sent_only"].as_u64().unwrap();
+    assert!(in_flight <= 6, "{v}");
+    assert!(joined + in_flight >= samples - 1 + applied, "{v} for {s}");
     let delays = v["applied_delays"].as_u64().unwrap();
-    assert!(delays >= applied && delays <= samples + applied, "{v}");
+    // One per datagram forwarded: each sample, and each reply (those still on their way
+    // when the plant ended were not applied).
+    assert!(
+        delays >= applied && delays <= samples + applied + in_flight + 1,
+        "{v}"
+    );
     let r = read(&dir.join("run.mcap")).unwrap();
     assert_eq!(r.messages.len() as u64, v["total"].as_u64().unwrap());
     assert!(dir.join("plant.mcap").exists(), "the inputs stay");

@@ -124,13 +124,20 @@ fn check_layout(dir: &Path, s: &Value, every: usize, odom_every: usize) -> Recor
         .collect();
     let last = costs.last().expect("cost messages");
     let f = |k: &str| s[k].as_f64().unwrap_or_else(|| panic!("{k} in {s}"));
-    assert_eq!(
-        (last.j1, last.j2, last.j),
-        (f("j1"), f("j2"), f("j")),
-        "{last:?}"
+    // To the last few ulps: serde_json reads a float without `float_roundtrip`, which can
+    // round the summary's last digit (the file holds the same value).
+    let near = |a: f64, b: f64| (a - b).abs() <= 4.0 * f64::EPSILON * b.abs();
+    assert!(
+        near(last.j1, f("j1")) && near(last.j2, f("j2")) && near(last.j, f("j")),
+        "{last:?} against {} {} {}",
+        f("j1"),
+        f("j2"),
+        f("j")
     );
     assert!(
-        costs.iter().all(|c| c.j2 <= f("j2")),
+        costs
+            .iter()
+            .all(|c| c.j2 <= f("j2") * (1.0 + 4.0 * f64::EPSILON)),
         "a cost message after the end of the run"
     );
     r
@@ -205,7 +212,11 @@ fn a_virtual_time_run_records_every_channel_and_reads_back() {
     let decided = u(&s["controller"], "replies");
     assert_eq!(count(&r, "/plant_1/gsm/state"), decided);
     assert_eq!(count(&r, "/plant_1/gsm/predicted_pose"), decided);
-    assert!(decided + up_lost >= u(&s, "samples") - 1, "{s}");
+    // In the periodic loop (the default) the controller drops a sample the network
+    // reordered behind a newer one (`stale`), and a round trip of samples (about 0.34 s of
+    // them here) is still on its way when the run ends.
+    let stale = s["controller"]["drops"]["stale"].as_u64().unwrap_or(0);
+    assert!(decided + stale + up_lost + 40 >= u(&s, "samples"), "{s}");
     // Each delivered datagram once, sent before it arrived, its delay applied by the
     // network's core.
     let packets: Vec<recording::msgs::Packet> = r

@@ -3,8 +3,17 @@
 //! plant's RTTs never include a resend's wait, and duplicated commands are never applied
 //! twice.
 
-use ispace_integration::{ispace_run, scratch};
+use ispace_integration::scratch;
 use serde_json::Value;
+use std::path::Path;
+
+/// `ispace run` in the stop-and-wait loop, whose resends these tests check (the default
+/// loop is the periodic one, which has none).
+fn ispace_run(dir: &Path, args: &[&str]) -> Value {
+    let mut all = vec!["--loop", "stop-and-wait"];
+    all.extend_from_slice(args);
+    ispace_integration::ispace_run(dir, &all)
+}
 
 fn u(v: &Value, k: &str) -> u64 {
     v[k].as_u64()

@@ -179,10 +179,14 @@ fn restarted_proxy_the_loop_recovers() {
     let proxy = |addr: &str| proxy(addr, &ctrl_addr, &["--rtt", "const:0.05"]).0;
     let mut px = proxy(&proxy_addr);
     let summary = dir.join("plant.json");
+    // The stop-and-wait loop: the plant resends across the gap (the periodic loop, the
+    // default, has no resend).
     let mut plant = plant(
         &proxy_addr,
         "127.0.0.1:0",
         &[
+            "--loop",
+            "stop-and-wait",
             "--path",
             "turn90",
             "--progress",

@@ -23,12 +23,22 @@ use std::time::Duration;
 
 const KEY: &str = "security test key: 0123456789abcdef0123456789abcdef\n";
 
-/// Run the plant against `to` on turn90; its summary.
+/// Run the plant against `to` on turn90, in the stop-and-wait loop (docs/RELIABILITY.md's
+/// tables are of that loop); its summary.
 fn plant_run(dir: &std::path::Path, name: &str, to: SocketAddr, extra: &[&str]) -> Value {
     let summary = dir.join(format!("{name}.json"));
     let s = summary.display().to_string();
     let args = [
-        &["--path", "turn90", "--max-time", "40", "--summary-json", &s][..],
+        &[
+            "--loop",
+            "stop-and-wait",
+            "--path",
+            "turn90",
+            "--max-time",
+            "40",
+            "--summary-json",
+            &s,
+        ][..],
         extra,
     ]
     .concat();

@@ -45,7 +45,8 @@ def test_j_equals_the_cli_bit_for_bit(bin_dir, tmp_path, settings):
 
 
 def test_the_run_has_its_trajectory_and_packets():
-    run = ispace.sim(ispace.Scenario(path="turn90"))
+    # Stop-and-wait: one sample in flight, so at most one datagram is undelivered at the end.
+    run = ispace.sim(ispace.Scenario(path="turn90", plant={"loop": "stop-and-wait"}))
     tr = run.trajectory
     for k in ("t", "x", "y", "phi", "v", "omega", "distance"):
         assert tr[k].dtype == np.float64 and tr[k].shape == tr["t"].shape
@@ -66,7 +67,8 @@ def test_the_run_has_its_trajectory_and_packets():
 
 
 def test_lost_datagrams_are_marked_dropped():
-    run = ispace.sim(ispace.Scenario(seed=4, network={"up": {"loss": 0.05}}))
+    sc = ispace.Scenario(seed=4, plant={"loop": "stop-and-wait"}, network={"up": {"loss": 0.05}})
+    run = ispace.sim(sc)
     p = run.packets
     up = p["direction"] == 0
     lost = (up & p["dropped"]).sum()
@@ -108,7 +110,8 @@ def test_a_pass_through_python_middleware_equals_none(loop):
 def test_a_python_port_of_replay_is_within_one_percent_on_20_seeds():
     rust, py = [], []
     for seed in range(1, 21):
-        sc = ispace.Scenario(seed=seed, network={"extra_delay": 0.35})
+        # The port is of the stop-and-wait replay (no commands in flight but the held one).
+        sc = ispace.Scenario(seed=seed, plant={"loop": "stop-and-wait"}, network={"extra_delay": 0.35})
         rust.append(ispace.sim(sc, middleware="replay").j)
         py.append(ispace.sim(sc, middleware=Replay).j)
     for s, (r, p) in enumerate(zip(rust, py), 1):
