@@ -18,7 +18,12 @@ fn streamed_plans_drive_the_real_binaries_to_the_goal() {
     let ctrl = read_json(&dir.join("controller.json"));
     let c = &ctrl["counters"];
     let (plans, replies) = (c["plans"].as_u64().unwrap(), c["replies"].as_u64().unwrap());
-    assert!(plans > 5 && plans + 1 >= replies, "{c}");
+    // Every reply carries a plan but the `FLAG_DONE` one and those withheld until the
+    // plant's address was validated (docs/PROTOCOL.md §12.3: in the periodic loop, the
+    // default, a round trip of replies leaves before the first report comes back).
+    let withheld = c["plans_withheld"].as_u64().unwrap();
+    assert!(plans > 5 && plans + withheld + 1 >= replies, "{c}");
+    assert!(withheld < 30, "{c}");
     assert!(c["plan_points"].as_u64().unwrap() > 10 * plans, "{c}");
     // The robot ends stopped: the last trajectory row commands nothing and barely moves.
     let csv = std::fs::read_to_string(dir.join("trajectory.csv")).unwrap();
