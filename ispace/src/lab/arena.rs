@@ -64,6 +64,30 @@ fn loop_name(s: &str) -> Result<LoopMode, String> {
     s.parse()
 }
 
+/// The flags that narrow or widen the arena, as given, for the title's command line (so
+/// that a subset's table names the command that reproduces it).
+fn subset_flags(args: &Args) -> String {
+    let join = |v: Vec<String>| v.join(",");
+    let mut f = String::new();
+    if args.loops != [LoopMode::StopAndWait, LoopMode::Periodic] {
+        f += &format!(
+            " --loops {}",
+            join(args.loops.iter().map(|l| l.to_string()).collect())
+        );
+    }
+    if !args.compensators.is_empty() {
+        let names = args.compensators.iter().map(|c| c.to_string()).collect();
+        f += &format!(" --compensators {}", join(names));
+    }
+    if !args.scenarios.is_empty() {
+        f += &format!(" --scenarios {}", join(args.scenarios.clone()));
+    }
+    for (name, spec) in &args.laws {
+        f += &format!(" --law {name}={spec}");
+    }
+    f
+}
+
 /// The speed-scaling tolerances (m per delay) the arena tries per scenario and loop.
 pub const SPEED_TOLERANCES: [f64; 6] = [0.01, 0.015, 0.02, 0.03, 0.045, 0.07];
 
@@ -701,8 +725,11 @@ fn table(result: &Value, args: &Args, cx: &Cx, mean_rtt: f64) -> String {
     let mut md = String::new();
     let _ = writeln!(
         md,
-        "# Compensator arena (`ispace lab arena --runs {} --real-runs {} --seed {}`)\n",
-        args.runs, args.real_runs, args.common.seed
+        "# Compensator arena (`ispace lab arena --runs {} --real-runs {} --seed {}{}`)\n",
+        args.runs,
+        args.real_runs,
+        args.common.seed,
+        subset_flags(args)
     );
     let _ = writeln!(
         md,
