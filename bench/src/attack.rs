@@ -17,23 +17,8 @@ fn plant(
     name: &str,
     to: SocketAddr,
     key: &str,
-) -> anyhow::Result<(bool, f64, u64)> {
-    let summary = dir.join(format!("{name}.json"));
-    let st = Command::new(util::bin("plant"))
-        .args(["--controller", &to.to_string(), "--bind", "127.0.0.1:0"])
-        .args(["--path", "turn90", "--max-time", "60", "--key-file", key])
-        .arg("--summary-json")
-        .arg(&summary)
-        .env("RUST_LOG", "warn")
-        .stdout(std::process::Stdio::null())
-        .status()?;
-    anyhow::ensure!(st.success(), "plant exited with {st}");
-    let v = util::read_json(&summary)?;
-    Ok((
-        v["reached_goal"].as_bool().unwrap_or(false),
-        v["j1"].as_f64().unwrap_or(f64::NAN),
-        v["commands_applied"].as_u64().unwrap_or(0),
-    ))
+) -> anyhow::Result<crate::attack_unkeyed::Figures> {
+    crate::attack_unkeyed::plant(dir, name, to, &["--key-file", key])
 }
 
 /// A relay plant <-> controller keeping the latest sealed sensor datagram.

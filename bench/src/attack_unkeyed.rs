@@ -17,9 +17,11 @@ use std::sync::Arc;
 use std::time::Duration;
 
 /// The plant's figures: reached the goal, J, commands applied.
-type Figures = (bool, f64, u64);
+pub(crate) type Figures = (bool, f64, u64);
 
-fn plant(
+/// The legitimate plant on `turn90` against `to`, in the stop-and-wait loop (the loop of
+/// docs/RELIABILITY.md's attack tables), with `extra` flags; its figures.
+pub(crate) fn plant(
     dir: &std::path::Path,
     name: &str,
     to: SocketAddr,
@@ -28,7 +30,14 @@ fn plant(
     let summary = dir.join(format!("{name}.json"));
     let st = Command::new(util::bin("plant"))
         .args(["--controller", &to.to_string(), "--bind", "127.0.0.1:0"])
-        .args(["--path", "turn90", "--max-time", "60"])
+        .args([
+            "--path",
+            "turn90",
+            "--max-time",
+            "60",
+            "--loop",
+            "stop-and-wait",
+        ])
         .args(extra)
         .arg("--summary-json")
         .arg(&summary)

@@ -73,20 +73,20 @@ impl<S: Eq + Hash + Clone> SourceRate<S> {
 
     /// Take one datagram of `source` at `now`; false if it is over `rate`.
     pub fn take(&mut self, now: f64, source: &S, rate: f64) -> bool {
-        if !self.buckets.contains_key(source) {
-            if self.buckets.len() >= SOURCES_TRACKED {
-                if now < self.next_sweep {
-                    return false;
-                }
-                self.next_sweep = now + SWEEP_EVERY;
-                self.buckets.retain(|_, b| !b.refilled(now, rate));
-                if self.buckets.len() >= SOURCES_TRACKED {
-                    return false;
-                }
+        if !self.buckets.contains_key(source) && self.buckets.len() >= SOURCES_TRACKED {
+            if now < self.next_sweep {
+                return false;
             }
-            self.buckets.insert(source.clone(), Bucket::full(rate));
+            self.next_sweep = now + SWEEP_EVERY;
+            self.buckets.retain(|_, b| !b.refilled(now, rate));
+            if self.buckets.len() >= SOURCES_TRACKED {
+                return false;
+            }
         }
-        let b = self.buckets.get_mut(source).expect("inserted above");
+        let b = self
+            .buckets
+            .entry(source.clone())
+            .or_insert_with(|| Bucket::full(rate));
         if !b.refill(now, rate) || b.tokens < 1.0 {
             return false;
         }
