@@ -142,7 +142,7 @@ const J_MEANS: &str = "J = w1 J1 + w2 J2: lower is better";
 const J_BASELINE: &str = "; 1 is the zero-delay loop (the weights are normalised on it)";
 /// `ispace sim` of the builtin path, seed 1, per loop (`ispace/src/sim.rs`'s pinned figures).
 const J_TYPICAL_PERIODIC: &str = "iSpace delay, builtin path, periodic loop: J about 0.82 with \
-    gsm, 1.07 with gsm+, 9.4 without compensation (docs/RESULTS.md)";
+    gsm, 1.04 with gsm+, 9.4 without compensation (docs/RESULTS.md)";
 const J_TYPICAL_STOP_AND_WAIT: &str = "iSpace delay, builtin path, stop-and-wait loop: J about \
     2.0 with gsm, 1.3 with gsm+, 26 without compensation (docs/RESULTS.md)";
 

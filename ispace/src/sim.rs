@@ -212,7 +212,9 @@ mod tests {
     }
 
     /// The default loop is the periodic one; its figures, regression pins copied from the
-    /// runs that made the periodic loop the default (docs/RESULTS.md, "Virtual time").
+    /// runs that made the periodic loop the default (docs/RESULTS.md, "Virtual time"); the
+    /// predictors' (`stream`, `gsm+`) since the model's state reconstruction includes the
+    /// chassis's load in a turn (`common::gsm::predict::reconstruct`).
     #[test]
     fn the_default_loop_is_periodic_and_keeps_its_figures() {
         let no_flags: Vec<String> = Vec::new();
@@ -224,10 +226,10 @@ mod tests {
         assert_eq!(o.summary.j, 0.8177936054634076);
         assert_eq!(o.summary.resends, 0, "no resend in the periodic loop");
         let pins = [
-            (&["--middleware", "stream"][..], 0.9625503431472919_f64),
+            (&["--middleware", "stream"][..], 0.9536492344711556_f64),
             (
                 &["--middleware", "gsm+", "--extra-delay", "0.35"][..],
-                3.6463609361021394,
+                3.6205054617802475,
             ),
             (&["--middleware", "none"][..], 9.350943930259513),
         ];
@@ -246,14 +248,15 @@ mod tests {
 
     /// The middleware seam (`common::middleware`) leaves every existing middleware's run
     /// bit-identical: J of the builtin path, seed 1, iSpace law and +0.35 s, as measured
-    /// before the seam (the default `ispace sim` is the first).
+    /// before the seam (the default `ispace sim` is the first); regression pins, `gsm+`'s
+    /// since the model's state reconstruction includes the chassis's load in a turn.
     #[test]
     fn the_middleware_seam_keeps_every_figure_bit_identical() {
         let pins = [
             ("gsm", "0", 1.9933365901168285),
             ("gsm", "0.35", 3.660718763246621),
-            ("gsm+", "0", 1.2573507304626115),
-            ("gsm+", "0.35", 2.604531587491281),
+            ("gsm+", "0", 1.2531150568568095),
+            ("gsm+", "0.35", 2.5919725834891874),
             ("gs", "0", 24.842136155482482),
             ("gs", "0.35", 38.63359174722854),
             ("fp", "0", 5.007235790815122),

@@ -9,13 +9,17 @@
 //! command it reports as `applied`. So the prediction needs only the state at the sample.
 //!
 //! State reconstruction from a sensor packet: pose `(x, y, phi)` and wheel speeds are
-//! measured. The armature currents and PI integrator states are not; we take the PI
-//! integrator as holding the steady-state voltage for the present wheel speed
-//! (`V_ss = R i_ss + K_e N_a w`, `i_ss = b_motor N_a w / K_t`, i.e. the wheel had settled
-//! before the latest command change, exactly right right after a step and a good
-//! approximation in between) and the current at `i_ss` (it settles in L/R = 0.27 ms
-//! anyway). The model then captures the motor lag the unicycle FP ignores: the wheel
-//! speeds converge towards the held command's with the PI loop's dynamics.
+//! measured. The armature currents and PI integrator states are not; we take the wheels as
+//! settled at the present body velocity: the current gives the torque that holds the wheel
+//! speed against the motor's damping and the chassis's gyroscopic load (`m_c d omega^2`
+//! along, `m_c d omega v` about the axis; `crate::ugv`'s reduced dynamics with
+//! `v' = omega' = 0`), and the PI integrator holds the voltage that drives that current
+//! (`V_ss = R i_ss + K_e N_a w`, no speed error once settled). This is exact in a steady
+//! turn and right after a step, and a good approximation in between (the current settles
+//! in L/R = 0.27 ms anyway). Leaving the load out costs about 3 mrad of heading over a
+//! 0.6 s horizon in a 0.5 rad/s turn (the test `a_settled_turn_is_reconstructed_exactly`).
+//! The model then captures the motor lag the unicycle FP ignores: the wheel speeds
+//! converge towards the held command's with the PI loop's dynamics.
 
 use crate::geom::{Command, Pose};
 use crate::ugv::{DiffDrive, Ugv, UgvParams};
@@ -23,15 +27,25 @@ use crate::ugv::{DiffDrive, Ugv, UgvParams};
 /// Reconstruct the robot's state from a sensor packet (see the module doc).
 pub fn reconstruct(params: &UgvParams, pose: Pose, measured: Command) -> Ugv {
     let p = params;
-    let [w_r, w_l] = DiffDrive::of(p).wheel_speeds(measured);
+    let drive = DiffDrive::of(p);
+    let [w_r, w_l] = drive.wheel_speeds(measured);
     let mut ugv = Ugv::new(p.clone(), pose);
-    let settle = |w: f64| {
-        let i = p.b_motor * p.n_a * w / p.k_t;
+    // The wheel torques that hold the body velocity steady against the chassis's
+    // gyroscopic pair (`crate::ugv::dynamics::Model::body_accel` with `v' = omega' = 0`):
+    // `T_r + T_l = -r m_c d omega^2`, `T_r - T_l = r m_c d omega v / b1`, `d = -b2`.
+    let (v, omega) = (measured.v, measured.omega);
+    let mcd = p.m_c * -p.b2;
+    let sum = -p.r * mcd * omega * omega;
+    let diff = p.r * mcd * omega * v / drive.b1();
+    let settle = |w: f64, load: f64| {
+        // Drive torque `N_a K_t i - b_motor N_a^2 w` = the load; the PI then holds
+        // `V = R i + K_e N_a w` in its integrator (no error once settled).
+        let i = (load + p.b_motor * p.n_a * p.n_a * w) / (p.n_a * p.k_t);
         let v_ss = p.r_motor * i + p.k_e * p.n_a * w;
         (i, v_ss / p.ki)
     };
-    let (i_r, z_r) = settle(w_r);
-    let (i_l, z_l) = settle(w_l);
+    let (i_r, z_r) = settle(w_r, 0.5 * (sum + diff));
+    let (i_l, z_l) = settle(w_l, 0.5 * (sum - diff));
     let s = &mut ugv.state;
     (s.w_r, s.w_l, s.i_r, s.i_l, s.z_r, s.z_l) = (w_r, w_l, i_r, i_l, z_r, z_l);
     ugv
@@ -154,6 +168,42 @@ mod tests {
             err(m),
             err(r)
         );
+    }
+
+    #[test]
+    fn a_settled_turn_is_reconstructed_exactly() {
+        // In a steady turn the wheels carry the chassis's gyroscopic load: the PI
+        // integrators and currents that hold it are part of the reconstruction, so the
+        // model run on from the packet's state is the plant run on (0.6 s, within 1e-8).
+        // Without the load the heading drifts by about 3 mrad over 0.6 s.
+        let p = UgvParams::ana2();
+        for cmd in [
+            Command::new(0.25, 0.5),
+            Command::new(0.2, -0.5),
+            Command::new(0.15, 0.6),
+            Command::new(0.45, 0.0),
+        ] {
+            let mut ugv = Ugv::new(p.clone(), Pose::new(0.3, -0.1, 0.2));
+            ugv.set_command(cmd);
+            ugv.step(5.0);
+            let (pose, vel) = (ugv.pose(), ugv.body_velocity());
+            let rebuilt = reconstruct(&p, pose, vel).state;
+            let s = &ugv.state;
+            for (a, b) in [
+                (rebuilt.z_r, s.z_r),
+                (rebuilt.z_l, s.z_l),
+                (rebuilt.i_r, s.i_r),
+                (rebuilt.i_l, s.i_l),
+            ] {
+                // Currents within 1e-6 A: the plant's hold the fast deviation q too.
+                assert!((a - b).abs() < 1e-6, "{cmd:?}: {a} against {b}");
+            }
+            let m = model_predict(&p, pose, vel, cmd, 0.6);
+            ugv.step(0.6);
+            let t = ugv.pose();
+            assert!((m.phi - t.phi).abs() < 1e-8, "{cmd:?}: {m:?} {t:?}");
+            assert!((m.x - t.x).hypot(m.y - t.y) < 1e-8, "{cmd:?}: {m:?} {t:?}");
+        }
     }
 
     #[test]
