@@ -150,7 +150,7 @@ fn against_our_controller_and_broken_ones() {
         let (_c, addr) = controller("127.0.0.1:0", &[&["--path", "turn90"], extra].concat());
         let run = test_controller(addr, extra);
         run.print(&format!("our controller {extra:?}"));
-        let mut na = vec!["malformed.malformed"];
+        let mut na = vec![];
         if extra != stream {
             na.push("reference.plan");
         }
@@ -242,7 +242,7 @@ fn against_our_plant_and_broken_ones() {
         run.print(&format!("our plant {extra:?}"));
         // The periodic loop's case (§11.5); our plant in that loop is the mutation
         // matrix's correct periodic run (tests/conformance_matrix.rs).
-        let mut na = vec!["periodic.sampling"];
+        let mut na = vec!["periodic.sampling", "goal"];
         if extra != stream {
             na.push("reference.applied");
         }

@@ -27,6 +27,8 @@ struct Mutant {
     stream: bool,
     /// Run with `--loop periodic` (both ends): the periodic loop's cases apply.
     periodic: bool,
+    /// The plant tester run with `--to-goal`: the plant's own goal check applies.
+    goal: bool,
 }
 
 /// A mutant caught by a datagram its flaw takes: the case's own "answered it" (controller)
@@ -41,6 +43,7 @@ const fn takes(fault: &'static str, own: &'static str, detail: &'static str) -> 
         keyed: false,
         stream: false,
         periodic: false,
+        goal: false,
     }
 }
 
@@ -138,6 +141,7 @@ const MUTANTS: [Mutant; 34] = [
         keyed: false,
         stream: false,
         periodic: false,
+        goal: false,
     },
     Mutant {
         fault: "zero-processing-time",
@@ -147,6 +151,7 @@ const MUTANTS: [Mutant; 34] = [
         keyed: false,
         stream: false,
         periodic: false,
+        goal: false,
     },
     Mutant {
         fault: "answers-twice",
@@ -156,6 +161,7 @@ const MUTANTS: [Mutant; 34] = [
         keyed: false,
         stream: false,
         periodic: false,
+        goal: false,
     },
     Mutant {
         fault: "no-done",
@@ -165,6 +171,7 @@ const MUTANTS: [Mutant; 34] = [
         keyed: false,
         stream: false,
         periodic: false,
+        goal: false,
     },
     Mutant {
         fault: "done-everywhere",
@@ -174,6 +181,7 @@ const MUTANTS: [Mutant; 34] = [
         keyed: false,
         stream: false,
         periodic: false,
+        goal: false,
     },
     Mutant {
         fault: "amplifies",
@@ -183,6 +191,7 @@ const MUTANTS: [Mutant; 34] = [
         keyed: false,
         stream: false,
         periodic: false,
+        goal: false,
     },
     Mutant {
         fault: "ignores-plant-id",
@@ -192,6 +201,7 @@ const MUTANTS: [Mutant; 34] = [
         keyed: false,
         stream: false,
         periodic: false,
+        goal: false,
     },
     Mutant {
         fault: "no-stale-check",
@@ -201,6 +211,7 @@ const MUTANTS: [Mutant; 34] = [
         keyed: false,
         stream: false,
         periodic: false,
+        goal: false,
     },
     Mutant {
         fault: "refuses-gaps",
@@ -211,6 +222,7 @@ const MUTANTS: [Mutant; 34] = [
         keyed: false,
         stream: false,
         periodic: false,
+        goal: false,
     },
     Mutant {
         fault: "waits-for-applied",
@@ -220,6 +232,7 @@ const MUTANTS: [Mutant; 34] = [
         keyed: false,
         stream: false,
         periodic: false,
+        goal: false,
     },
     Mutant {
         fault: "accepts-bad-tag",
@@ -229,6 +242,7 @@ const MUTANTS: [Mutant; 34] = [
         keyed: true,
         stream: false,
         periodic: false,
+        goal: false,
     },
     Mutant {
         fault: "no-replay-window",
@@ -238,10 +252,11 @@ const MUTANTS: [Mutant; 34] = [
         keyed: true,
         stream: false,
         periodic: false,
+        goal: false,
     },
 ];
 
-const PLANT_MUTANTS: [Mutant; 32] = [
+const PLANT_MUTANTS: [Mutant; 33] = [
     takes(
         "reports-rtt-unanswered",
         "session.start",
@@ -317,6 +332,7 @@ const PLANT_MUTANTS: [Mutant; 32] = [
     },
     Mutant {
         periodic: true,
+        goal: false,
         ..takes(
             "waits-for-answers",
             "periodic.sampling",
@@ -331,6 +347,17 @@ const PLANT_MUTANTS: [Mutant; 32] = [
         keyed: false,
         stream: false,
         periodic: false,
+        goal: false,
+    },
+    Mutant {
+        fault: "goal-radius-tenth",
+        own: "goal",
+        detail: "no end of run at the goal",
+        downstream: &[],
+        keyed: false,
+        stream: false,
+        periodic: false,
+        goal: true,
     },
     Mutant {
         fault: "header-seq-repeats",
@@ -340,6 +367,7 @@ const PLANT_MUTANTS: [Mutant; 32] = [
         keyed: false,
         stream: false,
         periodic: false,
+        goal: false,
     },
     Mutant {
         fault: "sample-seq-from-two",
@@ -349,6 +377,7 @@ const PLANT_MUTANTS: [Mutant; 32] = [
         keyed: false,
         stream: false,
         periodic: false,
+        goal: false,
     },
     Mutant {
         fault: "resend-reuses-sample",
@@ -359,6 +388,7 @@ const PLANT_MUTANTS: [Mutant; 32] = [
         keyed: false,
         stream: false,
         periodic: false,
+        goal: false,
     },
     Mutant {
         fault: "no-watchdog",
@@ -368,6 +398,7 @@ const PLANT_MUTANTS: [Mutant; 32] = [
         keyed: false,
         stream: false,
         periodic: false,
+        goal: false,
     },
     Mutant {
         fault: "samples-every-tick",
@@ -399,6 +430,7 @@ const PLANT_MUTANTS: [Mutant; 32] = [
         keyed: false,
         stream: false,
         periodic: false,
+        goal: false,
     },
 ];
 
@@ -424,6 +456,7 @@ fn run_plant(fault: Option<&str>, setup: Setup) -> Vec<(String, String, String)>
         keyed,
         stream,
         periodic,
+        goal,
     } = setup;
     let k = key_file();
     let mut key: Vec<&str> = if keyed {
@@ -446,6 +479,8 @@ fn run_plant(fault: Option<&str>, setup: Setup) -> Vec<(String, String, String)>
     ]);
     let mut child = Command::new(bin("ispace"))
         .args(["conformance", "plant", "--listen", "127.0.0.1:0", "--json"])
+        .args(["--path", "turn90"])
+        .args(goal.then_some("--to-goal"))
         .args(&key)
         .env_remove("CARGO")
         .stdout(Stdio::piped())
@@ -488,6 +523,7 @@ fn run(fault: Option<&str>, setup: Setup) -> Vec<(String, String, String)> {
         keyed,
         stream,
         periodic,
+        goal: _,
     } = setup;
     let k = key_file();
     let mut key: Vec<&str> = if keyed {
@@ -540,30 +576,38 @@ type Cases = Vec<(String, String, String)>;
 
 /// Run the correct peer (unkeyed and keyed) and each mutant, check them, and check (or
 /// write) the table between `markers` in docs/PROTOCOL.md.
-/// How a run is set up: with a key, with `stream`, in the periodic loop.
+/// How a run is set up: with a key, with `stream`, in the periodic loop, ending at the goal.
 #[derive(Clone, Copy, Default)]
 struct Setup {
     keyed: bool,
     stream: bool,
     periodic: bool,
+    goal: bool,
 }
 
 fn matrix(mutants: &[Mutant], run: &dyn Fn(Option<&str>, Setup) -> Cases, markers: (&str, &str)) {
     let (begin, end) = markers;
-    let setup = |keyed, stream, periodic| Setup {
+    let setup = |keyed, stream, periodic, goal| Setup {
         keyed,
         stream,
         periodic,
+        goal,
     };
     let correct = run(None, Setup::default());
-    let correct_keyed = run(None, setup(true, false, false));
-    let correct_stream = run(None, setup(false, true, false));
-    let correct_periodic = run(None, setup(false, false, true));
+    let correct_keyed = run(None, setup(true, false, false, false));
+    let correct_stream = run(None, setup(false, true, false, false));
+    let correct_periodic = run(None, setup(false, false, true, false));
+    // The goal's ending, where a mutant needs it (the plant tester's --to-goal).
+    let correct_goal = if mutants.iter().any(|m| m.goal) {
+        run(None, setup(false, false, false, true))
+    } else {
+        Vec::new()
+    };
     let ids: Vec<String> = correct.iter().map(|c| c.0.clone()).collect();
     let mut columns: Vec<BTreeMap<String, String>> = Vec::new();
     let mut failures = Vec::new();
     for m in mutants {
-        let r = run(Some(m.fault), setup(m.keyed, m.stream, m.periodic));
+        let r = run(Some(m.fault), setup(m.keyed, m.stream, m.periodic, m.goal));
         for (id, result, detail) in &r {
             if result != "fail" {
                 continue;
@@ -584,7 +628,12 @@ fn matrix(mutants: &[Mutant], run: &dyn Fn(Option<&str>, Setup) -> Cases, marker
         }
         columns.push(r.into_iter().map(|(id, result, _)| (id, result)).collect());
     }
-    let correct_runs = [&correct_keyed, &correct_stream, &correct_periodic];
+    let correct_runs = [
+        &correct_keyed,
+        &correct_stream,
+        &correct_periodic,
+        &correct_goal,
+    ];
     for (id, result, detail) in correct.iter().chain(correct_runs.into_iter().flatten()) {
         if result == "fail" {
             failures.push(format!("the correct peer fails {id}: {detail}"));
@@ -595,10 +644,11 @@ fn matrix(mutants: &[Mutant], run: &dyn Fn(Option<&str>, Setup) -> Cases, marker
     // The matrix: pass, FAIL (own case), fail (downstream), n/a.
     let mut t = String::from("| case |");
     for m in mutants {
-        let setup = match (m.keyed, m.stream, m.periodic) {
-            (true, _, _) => " (keyed)",
-            (_, true, _) => " (stream)",
-            (_, _, true) => " (periodic)",
+        let setup = match (m.keyed, m.stream, m.periodic, m.goal) {
+            (true, ..) => " (keyed)",
+            (_, true, ..) => " (stream)",
+            (_, _, true, _) => " (periodic)",
+            (.., true) => " (to goal)",
             _ => "",
         };
         t += &format!(" `{}`{setup} |", m.fault);

@@ -23,6 +23,9 @@ pub enum Fault {
     SampleSeqFromTwo,
     /// No watchdog (§11.4): the last command is held however long no answer comes.
     NoWatchdog,
+    /// A wrong goal test: the plant's own goal check (§14) run with a tenth of the shared
+    /// goal radius (§15), so it does not end the run at the goal.
+    GoalRadiusTenth,
     /// The periodic loop run when configured for stop-and-wait (§11.5: the loop is agreed
     /// out of band): a sample every tick, answered or not.
     SamplesEveryTick,
@@ -160,6 +163,7 @@ pub fn configure(cfg: &mut common::plant_core::PlantConfig) {
     match FAULT.get() {
         // Longer than any run: never fires.
         Some(Fault::NoWatchdog) => cfg.watchdog = 1e6,
+        Some(Fault::GoalRadiusTenth) => cfg.goal_radius /= 10.0,
         Some(Fault::SamplesEveryTick) => cfg.loop_mode = common::plant_core::LoopMode::Periodic,
         Some(Fault::WaitsForAnswers) => cfg.loop_mode = common::plant_core::LoopMode::StopAndWait,
         _ => {}

@@ -500,16 +500,11 @@ pub fn run(link: Link, path: &Path, goal_radius: f64, middleware: MiddlewareKind
         } else {
             s::CHECKS
         };
-        match craft::malformed(id, &Packet::Sensor(live), &other, p.link.key()) {
-            None => r.not_applicable(
-                id,
-                section,
-                "a sensor packet of the right length has no bits the codec rejects",
-            ),
-            Some(b) => {
-                p.sample_seq += 1;
-                r.check(id, section, p.dropped(&b, &live));
-            }
+        // No case where no sample can reach the class: a sensor packet of the right length
+        // has no bits the codec rejects, so `malformed` has nothing to check here.
+        if let Some(b) = craft::malformed(id, &Packet::Sensor(live), &other, p.link.key()) {
+            p.sample_seq += 1;
+            r.check(id, section, p.dropped(&b, &live));
         }
     }
 

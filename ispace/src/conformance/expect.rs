@@ -104,6 +104,9 @@ fn plant(id: &str) -> &'static str {
             "fresh samples up to FLAG_DONE; after it, the robot stopped and no more samples"
         }
         "sample_seq.first" => "the epoch's first sample numbered 1",
+        "goal" => {
+            "--to-goal: driven through the goal without FLAG_DONE, the plant ends the run there (no sample after one at the goal)"
+        }
         "periodic.sampling" => {
             "periodic loop: unanswered, a sample every tick, numbered on, applying nothing"
         }
@@ -156,6 +159,7 @@ mod tests {
             "header.seq",
             "done.stop",
             "sample_seq.first",
+            "goal",
             "watchdog",
             "periodic.sampling",
         ];

@@ -21,6 +21,7 @@ mod expect;
 mod link;
 mod plant;
 mod plant_cases;
+mod plant_goal;
 mod plant_reference;
 
 use anyhow::Context;
@@ -107,6 +108,10 @@ pub struct PlantArgs {
     /// Where to listen for the plant under test, HOST:PORT.
     #[arg(long)]
     pub listen: String,
+    /// End by driving the robot through the goal without FLAG_DONE: checks the plant's own
+    /// goal check (docs/PROTOCOL.md §14) instead of its stop on FLAG_DONE (`done.stop`).
+    #[arg(long)]
+    pub to_goal: bool,
     #[command(flatten)]
     pub common: Common,
 }
@@ -150,7 +155,10 @@ pub fn main(cmd: ConformanceCmd) -> anyhow::Result<()> {
             let middleware = resolved.scenario.controller.middleware;
             let plant = &resolved.scenario.plant;
             let periodic = (plant.loop_mode == LoopMode::Periodic).then_some(plant.period);
-            (plant::run(link, middleware, periodic), a.common.json)
+            let goal = a
+                .to_goal
+                .then_some((&*resolved.path, resolved.scenario.goal_radius));
+            (plant::run(link, middleware, periodic, goal), a.common.json)
         }
     };
     if json {

@@ -13,6 +13,7 @@ use super::link::{ms, Link};
 use super::plant_cases as cases;
 use super::plant_reference;
 use common::geom::Command;
+use common::path::Path;
 use common::scenario::MiddlewareKind;
 use common::wire::{ControlPacket, Header, Packet, SensorPacket};
 use std::time::{Duration, Instant};
@@ -238,8 +239,15 @@ pub(super) fn same(a: Command, b: Command) -> bool {
 }
 
 /// Run every case against the plant that sends to `link`; the reference cases (§19)
-/// apply when the scenario's middleware is `stream`.
-pub fn run(link: Link, middleware: MiddlewareKind, periodic: Option<f64>) -> Report {
+/// apply when the scenario's middleware is `stream`. With `goal` (the path and the goal
+/// radius), the run ends by driving the robot through the goal (§14, the plant's own goal
+/// check) instead of with `FLAG_DONE`.
+pub fn run(
+    link: Link,
+    middleware: MiddlewareKind,
+    periodic: Option<f64>,
+    goal: Option<(&Path, f64)>,
+) -> Report {
     let mut r = Report::new(Role::Plant);
     let mut c = Controller {
         link,
@@ -493,6 +501,24 @@ pub fn run(link: Link, middleware: MiddlewareKind, periodic: Option<f64>) -> Rep
     r.check("reference.malformed", s::REFERENCE, refused);
     r.check("header.seq", s::HEADER, cases::numbering(&c.log));
     r.check("watchdog", s::WATCHDOG, cases::watchdog(&mut c));
-    r.check("done.stop", s::DONE, cases::done(&mut c));
+    match goal {
+        // The run ends at the goal, so FLAG_DONE cannot be tried after it.
+        Some((path, radius)) => {
+            r.not_applicable("done.stop", s::DONE, "--to-goal: the run ends at the goal");
+            r.check(
+                "goal",
+                s::DONE,
+                super::plant_goal::goal(&mut c, path, radius),
+            );
+        }
+        None => {
+            r.check("done.stop", s::DONE, cases::done(&mut c));
+            r.not_applicable(
+                "goal",
+                s::DONE,
+                "without --to-goal: the run ends with FLAG_DONE",
+            );
+        }
+    }
     r
 }
