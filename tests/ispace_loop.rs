@@ -26,7 +26,9 @@ fn no_delay_run_completes_the_builtin_path() {
         mean * 1e6
     );
     assert!(p50 < 0.002, "RTT median {p50} s with no delay: {s}");
-    // Measured here: J1 0.033, J2 18.35 s, J 0.97.
+    // Regression pins, not derived figures: bounds set with margin above a run's J1 0.033
+    // and J2 18.35 s (J 0.97). A change of the plant model, the tracker or the path moves
+    // them; update them from a new run.
     assert!(j1 < 0.06, "J1 {j1}");
     assert!(j2 < 21.0, "J2 {j2}");
     assert!(
