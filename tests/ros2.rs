@@ -499,3 +499,84 @@ fn bad_ros_2_settings_are_one_error_line() {
     let line = config_error_line("ispace", &["robot", "--path", "turn90"]);
     assert!(line.contains("--ros2"), "{line}");
 }
+
+/// `--ros-discovery-range localhost` (docs/ROS2.md): a robot on another host (a namespace
+/// joined by a veth link, multicast routed over it) drives a plant of the default range,
+/// but a plant of the localhost range never discovers it (no odometry), while it still
+/// finds a robot on its own host.
+#[test]
+fn the_localhost_discovery_range_keeps_the_node_to_its_host() {
+    let _rt = realtime();
+    let Some(here) = namespace("range_here") else {
+        return;
+    };
+    let there = NetNs::new("range_there").expect("network namespace");
+    let tag = std::process::id() % 100_000;
+    let (a, b) = (format!("rh{tag}"), format!("rt{tag}"));
+    here.veth(&a, "10.77.0.2/24", &there, &b, "10.77.0.1/24")
+        .expect("veth link");
+    for (ns, dev) in [(&here, &a), (&there, &b)] {
+        ns.exec_ip(&["route", "replace", "224.0.0.0/4", "dev", dev])
+            .expect("multicast route");
+    }
+    let dir = scratch("ros2_range");
+    let flags = ["--path", "turn90", "--rtt", "none"];
+    let (_ctl, to) = controller(&here, &flags);
+    let to_s = to.to_string();
+    // The plant's first odometry within 5 s, then a second of the run.
+    let plant = |range: &str, name: &str| {
+        let sum = dir.join(format!("{name}.json"));
+        let sum_s = sum.display().to_string();
+        let args = [
+            &["--ros2", "--controller", &to_s, "--summary-json", &sum_s][..],
+            &["--ros-discovery-range", range, "--odom-wait", "5"],
+            &["--max-time", "1"],
+            &flags,
+        ]
+        .concat();
+        let out = here
+            .command(&bin("plant"), &args)
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .output()
+            .expect("running plant");
+        let err = String::from_utf8_lossy(&out.stderr).to_string();
+        (sum.exists().then(|| read_json(&sum)), err)
+    };
+    let robot_args = ["robot", "--ros2", "--path", "turn90"];
+    let mut robot = there.start("ispace", &robot_args);
+    let (subnet, e) = plant("subnet", "subnet");
+    let subnet = subnet.unwrap_or_else(|| panic!("the subnet range: {e}"));
+    let (localhost, e) = plant("localhost", "localhost");
+    robot.terminate();
+    let mut local_robot = here.start("ispace", &robot_args);
+    let (same_host, e2) = plant("localhost", "same_host");
+    local_robot.terminate();
+    let odom = |s: &Value| s["ros2"]["odometry_received"].as_u64().unwrap_or(0);
+    println!(
+        "robot on another host: subnet range {} odometry readings; localhost range: {}; \
+         robot on the same host, localhost range: {} readings",
+        odom(&subnet),
+        match &localhost {
+            Some(s) => format!("{} readings", odom(s)),
+            None => e.lines().last().unwrap_or("").to_string(),
+        },
+        same_host.as_ref().map_or(0, odom)
+    );
+    assert!(
+        odom(&subnet) > 10,
+        "across the link, subnet range: {subnet}"
+    );
+    // (It may write its summary as it gives up: no reading in it.)
+    assert_eq!(
+        localhost.as_ref().map_or(0, odom),
+        0,
+        "localhost range saw the other host's robot"
+    );
+    assert!(e.contains("no odometry"), "{e}");
+    let same_host = same_host.unwrap_or_else(|| panic!("same host, localhost range: {e2}"));
+    assert!(
+        odom(&same_host) > 10,
+        "same host, localhost range: {same_host}"
+    );
+}

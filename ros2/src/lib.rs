@@ -14,11 +14,12 @@ pub mod msgs;
 use clap::Args;
 use msgs::{Header, Odometry, TfMessage, Twist, TwistStamped};
 use proto::geom::Command;
+use ros2_client::dds::rustdds::DomainParticipantBuilder;
 use ros2_client::qos::{Durability, History, QosProfile, WhenFull};
 use ros2_client::{
-    Context, ContextOptions, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher,
-    Subscription,
+    Context, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, Subscription,
 };
+use std::net::{IpAddr, Ipv4Addr};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
@@ -43,6 +44,23 @@ pub struct Ros2Args {
     /// geometry_msgs/Twist.
     #[arg(long)]
     pub cmd_stamped: bool,
+    /// Which peers discover the node (as ROS 2's ROS_AUTOMATIC_DISCOVERY_RANGE): `subnet`
+    /// every interface's, `localhost` only this host's (the loopback interface alone joins
+    /// multicast and is advertised; docs/ROS2.md says what that does not stop).
+    #[arg(long, value_enum, default_value_t = DiscoveryRange::Subnet)]
+    pub ros_discovery_range: DiscoveryRange,
+}
+
+/// Which DDS peers discover the node (docs/ROS2.md, "Threats on the DDS domain").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum DiscoveryRange {
+    /// Every interface: peers on the host's networks (ROS 2's default, `SUBNET`).
+    #[default]
+    Subnet,
+    /// The loopback interface only (ROS 2's `LOCALHOST`): RustDDS joins multicast, sends
+    /// discovery and advertises its locators on 127.0.0.1 alone, so a participant on
+    /// another host neither discovers the node nor learns an address to reach it.
+    Localhost,
 }
 
 impl Ros2Args {
@@ -118,7 +136,16 @@ pub struct Ros2Node {
 
 impl Ros2Node {
     pub fn new(args: &Ros2Args, name: &str) -> Result<Self, Ros2Error> {
-        let context = Context::with_options(ContextOptions::new().domain_id(args.ros_domain_id))
+        let participant = DomainParticipantBuilder::new(args.ros_domain_id);
+        let participant = match args.ros_discovery_range {
+            DiscoveryRange::Subnet => participant,
+            DiscoveryRange::Localhost => {
+                participant.with_only_networks([IpAddr::from(Ipv4Addr::LOCALHOST)])
+            }
+        }
+        .build()
+        .map_err(|e| err("creating the DDS participant", e))?;
+        let context = Context::from_domain_participant(participant)
             .map_err(|e| err("creating the DDS participant", e))?;
         let node_name = NodeName::new(&args.node_namespace(), name)
             .map_err(|e| err(&format!("--namespace {}", args.namespace), e))?;
