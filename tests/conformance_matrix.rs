@@ -639,6 +639,12 @@ fn matrix(mutants: &[Mutant], run: &dyn Fn(Option<&str>, Setup) -> Cases, marker
             failures.push(format!("the correct peer fails {id}: {detail}"));
         }
     }
+    // Every case is some mutant's own: a case no flaw of ours fails would pass vacuously.
+    for id in &ids {
+        if !mutants.iter().any(|m| m.own == id) {
+            failures.push(format!("{id}: no mutant has it as its own case"));
+        }
+    }
     assert!(failures.is_empty(), "{failures:#?}");
 
     // The matrix: pass, FAIL (own case), fail (downstream), n/a.
