@@ -3,11 +3,11 @@
 //! the bytes it received from it, and answers in full once a sample reports applying one
 //! of its replies. Prints the measured ratio of each.
 
-use common::auth::Key;
-use common::cookie::Cookie;
 use common::scenario::MiddlewareKind;
-use common::wire::{self, Packet, SensorPacket, CONTROL_LEN};
 use ispace_integration::{controller, fixtures::sensor_at_rest, read_json, scratch};
+use proto::auth::Key;
+use proto::cookie::Cookie;
+use proto::wire::{self, Packet, SensorPacket, CONTROL_LEN};
 use std::net::UdpSocket;
 use std::path::Path;
 use std::time::Duration;
@@ -23,7 +23,7 @@ fn sample(key: Option<&Key>, seq: u64, applied: u64, cookie: Option<&Cookie>) ->
     let mut b = Vec::new();
     wire::encode(&Packet::Sensor(s), &mut b);
     if let Some(k) = key {
-        common::auth::seal_with_cookie(k, cookie, &mut b);
+        proto::auth::seal_with_cookie(k, cookie, &mut b);
     }
     b
 }
@@ -42,7 +42,7 @@ fn drain(sock: &UdpSocket) -> Vec<Vec<u8>> {
 
 /// `echo_sample_seq` of a reply.
 fn echo(key: Option<&Key>, reply: &[u8]) -> u64 {
-    match common::auth::decode(key, reply) {
+    match proto::auth::decode(key, reply) {
         Ok(Packet::Control(c)) => c.echo_sample_seq,
         Ok(Packet::Reference(r)) => r.answer.echo_sample_seq,
         other => panic!("not a reply: {other:?}"),
@@ -90,7 +90,7 @@ fn measure(dir: &Path, mw: &str, key_file: Option<&Path>) -> Measured {
         got += r.iter().map(|b| b.len() as u64).sum::<u64>();
         cookie = r
             .iter()
-            .find_map(|b| common::cookie::plant_accept(Some(k), b, 1, 7, 1).ok());
+            .find_map(|b| proto::cookie::plant_accept(Some(k), b, 1, 7, 1).ok());
         assert!(
             cookie.is_some(),
             "{mw}: a cookie reply to the first keyed sample"
@@ -115,7 +115,7 @@ fn measure(dir: &Path, mw: &str, key_file: Option<&Path>) -> Measured {
     let after = drain(&sock);
     let plain = CONTROL_LEN
         + if key.is_some() {
-            common::auth::TAG_LEN
+            proto::auth::TAG_LEN
         } else {
             0
         };

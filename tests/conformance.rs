@@ -169,7 +169,7 @@ fn against_our_controller_and_broken_ones() {
         assert_passes(&run, &na);
         passed.extend(run.with("pass"));
     }
-    let key = || Some(common::auth::Key::from_file_bytes(KEY.as_bytes()).unwrap());
+    let key = || Some(proto::auth::Key::from_file_bytes(KEY.as_bytes()).unwrap());
     let broken: [(Flaw, &[&str], &[&str]); 8] = [
         (
             Flaw::Echo,
@@ -254,7 +254,7 @@ fn against_our_plant_and_broken_ones() {
         assert_passes(&run, &na);
         passed.extend(run.with("pass"));
     }
-    let key = || Some(common::auth::Key::from_file_bytes(KEY.as_bytes()).unwrap());
+    let key = || Some(proto::auth::Key::from_file_bytes(KEY.as_bytes()).unwrap());
     let refusals = [
         "stale.command",
         "echo.mismatch",

@@ -6,10 +6,10 @@
 //! plant counts each kind of rejection. A plant without a key bound to a non-loopback
 //! address warns at start.
 
-use common::auth::AUTH_VERSION;
-use common::geom::Command;
-use common::wire::{self, ControlPacket, Header, Packet, PROTOCOL_VERSION};
 use ispace_integration::{controller, read_json, run_plant, scratch};
+use proto::auth::AUTH_VERSION;
+use proto::geom::Command;
+use proto::wire::{self, ControlPacket, Header, Packet, PROTOCOL_VERSION};
 use std::net::{SocketAddr, UdpSocket};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -20,7 +20,7 @@ const EVIL_OMEGA: f64 = 3.25;
 
 /// What an attacker reads from a sealed sensor packet (authenticity, not secrecy).
 fn peek_sensor(b: &[u8]) -> Option<wire::SensorPacket> {
-    let body = b.get(..b.len().checked_sub(common::auth::TAG_LEN)?)?;
+    let body = b.get(..b.len().checked_sub(proto::auth::TAG_LEN)?)?;
     let mut plain = body.to_vec();
     *plain.get_mut(4)? = PROTOCOL_VERSION;
     match wire::decode(&plain) {

@@ -10,9 +10,9 @@
 //! --release --test reliability_bounds -- --ignored --nocapture` (`SOAK_SECS` changes its
 //! length).
 
-use common::wire::Packet;
 use ispace_integration::fixtures::{encoded, sensor_at_rest};
 use ispace_integration::{controller, proxy, read_json, run_plant, scratch};
+use proto::wire::Packet;
 use std::net::{SocketAddr, UdpSocket};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;

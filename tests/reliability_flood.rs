@@ -3,9 +3,9 @@
 //! datagrams, one at each process's port. The run completes, no process crashes, and each
 //! counts what it dropped.
 
-use common::geom::Command;
-use common::wire::{self, ControlPacket, Header, Packet, SensorPacket};
 use ispace_integration::{controller, free_addr, proxy, read_json, run_plant, scratch};
+use proto::geom::Command;
+use proto::wire::{self, ControlPacket, Header, Packet, SensorPacket};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::net::{SocketAddr, UdpSocket};

@@ -12,9 +12,9 @@
 //!   (the flow table's size) before the plant starts; one source (another IP than the
 //!   plant's) sending up to 33,000 datagrams a second during the run.
 
-use common::geom::{Command, Pose};
-use common::wire::{self, Header, Packet, SensorPacket};
 use ispace_integration::{controller, read_json, run_plant, scratch};
+use proto::geom::{Command, Pose};
+use proto::wire::{self, Header, Packet, SensorPacket};
 use serde_json::Value;
 use std::net::{SocketAddr, UdpSocket};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -135,7 +135,7 @@ fn relay(ctrl: SocketAddr, stop: Arc<AtomicBool>, captured: Arc<Mutex<Vec<u8>>>)
         while !stop.load(Ordering::Relaxed) {
             if let Ok((n, from)) = front.recv_from(&mut buf) {
                 plant = Some(from);
-                if buf[4] == common::auth::AUTH_VERSION && buf[5] == wire::KIND_SENSOR {
+                if buf[4] == proto::auth::AUTH_VERSION && buf[5] == wire::KIND_SENSOR {
                     *captured.lock().unwrap() = buf[..n].to_vec();
                 }
                 let _ = back.send(&buf[..n]);

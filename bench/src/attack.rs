@@ -39,7 +39,7 @@ fn relay(
         while !stop.load(Ordering::Relaxed) {
             if let Ok((n, from)) = front.recv_from(&mut buf) {
                 plant = Some(from);
-                if n > 5 && buf[5] == common::wire::KIND_SENSOR {
+                if n > 5 && buf[5] == proto::wire::KIND_SENSOR {
                     if let Ok(mut c) = cap.lock() {
                         *c = buf[..n].to_vec();
                     }

@@ -8,8 +8,8 @@
 //! 0.2 s RTT differs from the next by up to a third on this VM, attack or not).
 
 use crate::util::{self, Row};
-use common::geom::{Command as Cmd, Pose};
-use common::wire::{self, Header, Packet, SensorPacket};
+use proto::geom::{Command as Cmd, Pose};
+use proto::wire::{self, Header, Packet, SensorPacket};
 use std::net::{SocketAddr, UdpSocket};
 use std::process::Command;
 use std::sync::atomic::{AtomicBool, Ordering};

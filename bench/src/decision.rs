@@ -8,14 +8,14 @@
 
 use crate::util::{self, us, Row};
 use common::controller_core::{ControllerConfig, ControllerCore, TrackerKind};
-use common::geom::{Command, Pose};
 use common::gsm::GsmConfig;
 use common::middleware::MiddlewareSpec;
 use common::path::Path;
 use common::scenario::MiddlewareKind;
 use common::tracker::QcParams;
 use common::ugv::UgvParams;
-use common::wire::{self, ControlPacket, Header, Packet, SensorPacket};
+use proto::geom::{Command, Pose};
+use proto::wire::{self, ControlPacket, Header, Packet, SensorPacket};
 use std::net::UdpSocket;
 use std::sync::Arc;
 use std::time::Instant;

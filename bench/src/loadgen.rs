@@ -9,8 +9,8 @@
 //! tool measured as the baseline.
 
 use crate::util::{self, us, Row};
-use common::geom::{Command as Cmd, Pose};
-use common::wire::{self, Header, Packet, SensorPacket};
+use proto::geom::{Command as Cmd, Pose};
+use proto::wire::{self, Header, Packet, SensorPacket};
 use shell::mmsg::{RecvBatch, SendBatch};
 use std::net::UdpSocket;
 use std::os::fd::AsRawFd;

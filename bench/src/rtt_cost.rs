@@ -4,14 +4,14 @@
 
 use crate::util::Row;
 use common::controller_core::{ControllerConfig, ControllerCore, TrackerKind, RTT_CEILING};
-use common::geom::{Command, Pose};
 use common::gsm::GsmConfig;
 use common::middleware::MiddlewareSpec;
 use common::path::Path;
 use common::scenario::MiddlewareKind;
 use common::tracker::QcParams;
 use common::ugv::UgvParams;
-use common::wire::{self, Header, Packet, SensorPacket};
+use proto::geom::{Command, Pose};
+use proto::wire::{self, Header, Packet, SensorPacket};
 use std::sync::Arc;
 use std::time::Instant;
 

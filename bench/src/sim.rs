@@ -13,12 +13,12 @@
 use crate::util::{self, Row};
 use anyhow::{bail, Context};
 use common::controller_core::ControllerCore;
-use common::geom::Command as Cmd;
 use common::plant_core::PlantCore;
 use common::proxy_core::{ProxyCore, ProxyCoreConfig};
 use common::rtt::RttPairing;
 use common::scenario::{Resolved, Scenario};
 use common::ugv::Ugv;
+use proto::geom::Command as Cmd;
 use std::io::Write;
 use std::time::Instant;
 

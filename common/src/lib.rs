@@ -41,5 +41,6 @@ pub mod stats;
 pub mod tracker;
 pub mod ugv;
 
-// The wire contract lives in its own crate (`proto`); its modules keep their paths here.
+// The wire contract lives in its own crate (`proto`), which every other crate of the
+// workspace imports directly; the cores here name its modules under `crate::`.
 pub use proto::{auth, cookie, drops, geom, wire};

@@ -7,9 +7,9 @@
 mod checks;
 
 use checks::Check;
-use common::auth::{self, Key, TAG_LEN};
-use common::geom::Pose;
-use common::wire::{
+use proto::auth::{self, Key, TAG_LEN};
+use proto::geom::Pose;
+use proto::wire::{
     self, ControlPacket, DecodeError, Packet, Plan, ReferencePacket, ReferencePoint, SensorPacket,
     FLAG_DONE, MAX_REFERENCE_POINTS,
 };
@@ -170,7 +170,7 @@ static STATE: Mutex<State> = Mutex::new(State {
 /// Replies remembered for the stateful faults.
 const DUE: usize = 4096;
 
-fn sealed(key: Option<&Key>, p: &Packet, cookie: Option<&common::cookie::Cookie>) -> Vec<u8> {
+fn sealed(key: Option<&Key>, p: &Packet, cookie: Option<&proto::cookie::Cookie>) -> Vec<u8> {
     let mut b = Vec::with_capacity(wire::MAX_DATAGRAM);
     wire::encode(p, &mut b);
     if let Some(k) = key {
@@ -353,7 +353,7 @@ impl Fault {
             return Some(pkt.clone());
         }
 
-        if self == Fault::MigratesWithoutCookie && common::cookie::is_reply(pkt) {
+        if self == Fault::MigratesWithoutCookie && proto::cookie::is_reply(pkt) {
             // The cookie reply replaced by the answer the session would send.
             let mut st = STATE.lock().unwrap_or_else(|e| e.into_inner());
             if let (Some(s), Some(mut c)) = (st.migrating.take(), st.last_answer) {

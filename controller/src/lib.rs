@@ -77,7 +77,7 @@ pub struct ServeOptions {
     /// Authenticate every packet with this key (replies of new sessions are then numbered
     /// from the wall-clock time in ns, so a restarted controller's replies pass the plants'
     /// replay windows).
-    pub key: Option<Arc<common::auth::Key>>,
+    pub key: Option<Arc<proto::auth::Key>>,
     /// Ask for `SCHED_FIFO` for the I/O thread (best effort).
     pub realtime: bool,
     /// Keep the kernel's UDP path warm while idle: a thread sends one byte through a
@@ -203,7 +203,7 @@ fn serve(
     let opts_fault = opts.fault;
     if let Some(k) = opts.key {
         // A fresh secret per process: a restarted controller honours no earlier cookie.
-        core.set_cookie_secret(common::cookie::CookieSecret::new(rand::random()));
+        core.set_cookie_secret(proto::cookie::CookieSecret::new(rand::random()));
         core.set_key(k);
         let ns = std::time::SystemTime::now()
             .duration_since(std::time::UNIX_EPOCH)
@@ -233,7 +233,7 @@ fn serve(
     // The core's timers (a scan over the sessions) are looked at once per MAX_WAIT.
     let mut next_timer_check = 0.0;
     // One drop reason taking every sample (a key that differs) is warned about once.
-    let mut dominance = common::drops::Dominance::new();
+    let mut dominance = proto::drops::Dominance::new();
     let mut warn_dominant = |c: &ControllerCounters| {
         let accepted = c.received.saturating_sub(c.drops.total());
         if let Some(line) = dominance.check(&c.drops, accepted) {
@@ -304,7 +304,7 @@ fn serve(
             while let Some((to, mut pkt)) = core.poll_transmit() {
                 // `ctrl_send_ns` and `send_time_ns`: the instant it is handed to the socket.
                 let sent_s = clock.now();
-                common::auth::stamp_send(
+                proto::auth::stamp_send(
                     key.as_deref(),
                     &mut pkt,
                     common::plant_core::secs_to_ns(sent_s),
@@ -424,8 +424,8 @@ fn flush(fd: RawFd, tx: &mut SendBatch) -> u64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use common::wire::{self, Packet};
     use ispace_integration::fixtures::{controller_config, encoded, sensor_at_rest};
+    use proto::wire::{self, Packet};
 
     fn sensor(seq: u64) -> Vec<u8> {
         encoded(&Packet::Sensor(sensor_at_rest(7, 1, seq)))

@@ -7,9 +7,9 @@
 
 use anyhow::Context;
 use clap::Args;
-use common::geom::Command;
 use common::plant_core::{Robot, SimulatedUgv};
 use common::ugv::CameraNoise;
+use proto::geom::Command;
 use ros2::msgs::{Odometry, TfMessage};
 use ros2::{Ros2Args, Ros2Node};
 use shell::cli::{PlantFlags, RunFlags, ScenarioArgs};

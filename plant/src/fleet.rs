@@ -14,11 +14,11 @@
 mod shared;
 
 use crate::{run_timed, PlantRun, TimerMode};
-use common::drops::DropCounters;
 use common::path::Path;
 use common::plant_core::PlantConfig;
 use common::stats::{summarize, Summary};
 use common::ugv::UgvParams;
+use proto::drops::DropCounters;
 use std::future::Future;
 use std::net::{IpAddr, SocketAddr};
 use std::time::Duration;
@@ -358,7 +358,7 @@ mod tests {
             while let Ok(Ok((n, a))) =
                 tokio::time::timeout(Duration::from_millis(100), peer.recv_from(&mut buf)).await
             {
-                if let Ok(common::wire::Packet::Sensor(p)) = common::wire::decode(&buf[..n]) {
+                if let Ok(proto::wire::Packet::Sensor(p)) = proto::wire::decode(&buf[..n]) {
                     from.insert((a.port(), p.header.plant_id));
                 }
             }
@@ -375,8 +375,8 @@ mod tests {
         SocketAddr,
         std::thread::JoinHandle<std::collections::BTreeSet<(u16, u32)>>,
     ) {
-        use common::geom::Command;
-        use common::wire::{decode, encode, ControlPacket, Header, Packet};
+        use proto::geom::Command;
+        use proto::wire::{decode, encode, ControlPacket, Header, Packet};
         let peer = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
         peer.set_read_timeout(Some(Duration::from_millis(300)))
             .unwrap();

@@ -7,13 +7,13 @@
 
 use crate::model::{PyPath, PyRobot};
 use crate::types::{command_of, pose_of, PySample, PyTrackerOutput};
-use common::geom::{Command, Pose};
 use common::gsm::GsmConfig;
 use common::middleware::{CustomMiddleware, Middleware, MiddlewareSpec, Sample};
 use common::path::Path;
 use common::plant_core::PlantMode;
 use common::tracker::{Tracker, TrackerOutput};
-use common::wire::{Plan, ReferencePoint};
+use proto::geom::{Command, Pose};
+use proto::wire::{Plan, ReferencePoint};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyType;
@@ -275,7 +275,7 @@ impl Middleware for PyMiddleware {
 }
 
 /// A plan from `(start, spacing, [(pose, command), ...])`: its first point `start` s after
-/// the sample, one every `spacing` s, at most `common::wire::MAX_REFERENCE_POINTS`.
+/// the sample, one every `spacing` s, at most `proto::wire::MAX_REFERENCE_POINTS`.
 fn plan_of(ob: &Bound<'_, PyAny>) -> PyResult<Plan> {
     let (start, spacing, points): (f64, f64, Bound<'_, PyAny>) = ob.extract()?;
     let ns = |s: f64, what: &str| -> PyResult<u64> {
@@ -299,7 +299,7 @@ fn plan_of(ob: &Bound<'_, PyAny>) -> PyResult<Plan> {
         if !plan.push(p) {
             return Err(PyValueError::new_err(format!(
                 "poll_reference: more than {} points",
-                common::wire::MAX_REFERENCE_POINTS
+                proto::wire::MAX_REFERENCE_POINTS
             )));
         }
     }

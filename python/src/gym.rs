@@ -11,7 +11,6 @@
 use crate::run::{resolve, val_err};
 use crate::scenario::PyScenario;
 use common::controller_core::ControllerCore;
-use common::geom::{Command, Pose};
 use common::gsm::GsmConfig;
 use common::middleware::{CustomMiddleware, Middleware, MiddlewareSpec, Sample};
 use common::path::Path;
@@ -20,6 +19,7 @@ use common::proxy_core::{ProxyCore, ProxyCoreConfig};
 use common::rtt::{Dir, RttPairing};
 use common::scenario::{MiddlewareKind, Resolved, Weights};
 use common::tracker::TrackerOutput;
+use proto::geom::{Command, Pose};
 use pyo3::prelude::*;
 use pyo3::types::PyBytes;
 use std::collections::VecDeque;

@@ -3,10 +3,10 @@
 //! and the path's distance and nearest point ([`PyPath`], `common::path`).
 
 use crate::types::{command_of, pose_of, PyPose};
-use common::geom::Command;
 use common::gsm::predict::predict_through;
 use common::path::Path;
 use common::ugv::UgvParams;
+use proto::geom::Command;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use std::sync::Arc;

@@ -10,7 +10,7 @@ use common::plant_core::{PlantCore, PlantSummary, TrajectoryRow};
 use common::proxy_core::{ProxyCore, ProxyCoreConfig};
 use common::rtt::{Dir, ImpairCounts, RttPairing};
 use common::scenario::{MiddlewareKind, Resolved, Scenario};
-use common::wire::{self, Packet};
+use proto::wire::{self, Packet};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyBytes;
@@ -102,7 +102,7 @@ impl common::sim::LoopObserver for Collected {
 /// The header's packet number of a datagram (sealed or not).
 fn header_seq(bytes: &[u8]) -> Option<u64> {
     let p = wire::decode(bytes).ok().or_else(|| {
-        let n = bytes.len().checked_sub(common::auth::TAG_LEN)?;
+        let n = bytes.len().checked_sub(proto::auth::TAG_LEN)?;
         wire::decode(&bytes[..n]).ok()
     })?;
     Some(match p {

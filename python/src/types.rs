@@ -1,10 +1,10 @@
 //! The values a middleware sees and gives, as Python classes: [`PyPose`], [`PyCommand`],
-//! [`PySample`] and [`PyTrackerOutput`] (`common::geom`, `common::middleware::Sample`,
+//! [`PySample`] and [`PyTrackerOutput`] (`proto::geom`, `common::middleware::Sample`,
 //! `common::tracker::TrackerOutput`).
 
-use common::geom::{Command, Pose};
 use common::middleware::Sample;
 use common::tracker::TrackerOutput;
+use proto::geom::{Command, Pose};
 use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
 

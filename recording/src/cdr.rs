@@ -46,7 +46,7 @@ mod tests {
                 stamp: Time { sec: 3, nanosec: 5 },
                 frame_id: "plant_1/base_link".into(),
             },
-            pose: crate::msgs::Pose::planar(common::geom::Pose {
+            pose: crate::msgs::Pose::planar(proto::geom::Pose {
                 x: 1.0,
                 y: -2.0,
                 phi: 0.5,

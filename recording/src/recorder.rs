@@ -7,12 +7,12 @@ use crate::msgs::{self, Header, PoseStamped, Time};
 use crate::sink::{McapSink, Written};
 use crate::topics::{base_link, Kind, MAP};
 use crate::{cdr, schema, RecordError};
-use common::auth::Key;
 use common::controller_core::Decision;
 use common::plant_core::TrajectoryRow;
 use common::proxy_core::DelayRecord;
 use common::rtt::Dir;
-use common::wire::{Packet, ReferencePacket};
+use proto::auth::Key;
+use proto::wire::{Packet, ReferencePacket};
 use std::collections::{BTreeMap, HashMap};
 use std::path::Path as FsPath;
 use std::sync::Arc;
@@ -335,7 +335,7 @@ impl Recorder {
                 let [x, y] = path.point(d);
                 PoseStamped {
                     header: Self::header(ns, MAP),
-                    pose: msgs::Pose::planar(common::geom::Pose {
+                    pose: msgs::Pose::planar(proto::geom::Pose {
                         x,
                         y,
                         phi: path.heading(d),
@@ -425,7 +425,7 @@ impl Recorder {
     }
 
     fn decode(&mut self, bytes: &[u8]) -> Option<Packet> {
-        let p = common::auth::decode(self.key.as_deref(), bytes).ok();
+        let p = proto::auth::decode(self.key.as_deref(), bytes).ok();
         if p.is_none() {
             self.undecodable += 1;
         }

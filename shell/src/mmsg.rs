@@ -20,7 +20,7 @@ use std::mem::{size_of, zeroed};
 use std::net::{Ipv4Addr, Ipv6Addr, SocketAddr, SocketAddrV4, SocketAddrV6};
 use std::os::fd::RawFd;
 
-/// Bytes of one slot (the wire protocol's datagrams are at most `common::wire::MAX_DATAGRAM`,
+/// Bytes of one slot (the wire protocol's datagrams are at most `proto::wire::MAX_DATAGRAM`,
 /// 1,400 bytes).
 pub const SLOT: usize = 2048;
 

@@ -8,9 +8,9 @@
 //!   send time, reports no RTT, and applies any datagram that looks like a command
 //!   (reading fields at their offsets, checking nothing: no tag, no epoch, no echo).
 
-use common::auth::{self, Key, TAG_LEN};
-use common::geom::{Command, Pose};
-use common::wire::{
+use proto::auth::{self, Key, TAG_LEN};
+use proto::geom::{Command, Pose};
+use proto::wire::{
     self, ControlPacket, Header, Packet, Plan, ReferencePacket, ReferencePoint, SensorPacket,
     PROTOCOL_VERSION,
 };

@@ -3,14 +3,14 @@
 //! configuration on a builtin path. Plain constructors, no I/O.
 
 use common::controller_core::{ControllerConfig, TrackerKind};
-use common::geom::{Command, Pose};
 use common::gsm::GsmConfig;
 use common::middleware::MiddlewareSpec;
 use common::path::Path;
 use common::scenario::MiddlewareKind;
 use common::tracker::QcParams;
 use common::ugv::UgvParams;
-use common::wire::{self, Header, Packet, SensorPacket};
+use proto::geom::{Command, Pose};
+use proto::wire::{self, Header, Packet, SensorPacket};
 use std::sync::Arc;
 
 /// A valid sensor packet: plant `plant_id` of session `epoch`, its `seq`-th sample (packet

@@ -4,8 +4,8 @@
 //! skipped check leaves nothing to read, or as it is (re-sealed) when only the check
 //! stood in the way.
 
-use common::auth::{self, Key, TAG_LEN};
-use common::wire::{self, DecodeError, Packet, SensorPacket, KIND_REFERENCE};
+use proto::auth::{self, Key, TAG_LEN};
+use proto::wire::{self, DecodeError, Packet, SensorPacket, KIND_REFERENCE};
 
 /// The check a fault skips.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -7,11 +7,11 @@ use super::controller_reference;
 use super::craft;
 use super::expect::Role;
 use super::link::{ms, Link, Received, ANSWER_WAIT};
-use common::geom::{Command, Pose};
 use common::path::Path;
 use common::scenario::MiddlewareKind;
-use common::wire::vectors::example_control;
-use common::wire::{self, ControlPacket, Header, Packet, ReferencePacket, SensorPacket};
+use proto::geom::{Command, Pose};
+use proto::wire::vectors::example_control;
+use proto::wire::{self, ControlPacket, Header, Packet, ReferencePacket, SensorPacket};
 use std::time::Instant;
 
 /// Largest forward jump of `sample_seq` a controller accepts (§12.1).

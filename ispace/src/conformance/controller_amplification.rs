@@ -4,7 +4,7 @@
 //! applying one of those answers is then answered.
 
 use super::controller::Plant;
-use common::wire::Packet;
+use proto::wire::Packet;
 
 /// Samples of the unvalidated session.
 const SAMPLES: u64 = 10;

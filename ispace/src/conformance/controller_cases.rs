@@ -6,10 +6,10 @@ use super::case::{section as s, Report};
 use super::controller::{wall_ns, Exchange, Plant};
 use super::craft;
 use super::link::Link;
-use common::geom::{Command, Pose};
 use common::path::Path;
-use common::wire::vectors::{doc_vector, example_control, example_sensor, hex};
-use common::wire::{self, Packet, FLAG_DONE};
+use proto::geom::{Command, Pose};
+use proto::wire::vectors::{doc_vector, example_control, example_sensor, hex};
+use proto::wire::{self, Packet, FLAG_DONE};
 
 /// The three vectors of §17 through the tester's codec, then the sensor vector, as is (or
 /// sealed with the key), sent to the controller.
@@ -27,14 +27,14 @@ pub(super) fn vectors(p: &mut Plant) -> Result<String, String> {
             ));
         }
     }
-    let key = common::auth::Key::new(wire::vectors::EXAMPLE_KEY).map_err(|e| e.to_string())?;
-    common::auth::seal(&key, &mut b);
+    let key = proto::auth::Key::new(wire::vectors::EXAMPLE_KEY).map_err(|e| e.to_string())?;
+    proto::auth::seal(&key, &mut b);
     if doc_vector("control-auth") != Some(b.clone()) {
         return Err("the tester's codec does not give the control-auth vector".into());
     }
     let mut bytes = doc_vector("sensor").ok_or("no sensor vector in the document")?;
     if let Some(k) = p.link.key() {
-        common::auth::seal(k, &mut bytes);
+        proto::auth::seal(k, &mut bytes);
     }
     let x = p
         .ask_bytes(&example_sensor(), bytes)

@@ -4,9 +4,9 @@
 
 use super::case::{section as s, Report};
 use super::controller::Plant;
-use common::auth;
-use common::cookie;
-use common::wire::{self, Packet};
+use proto::auth;
+use proto::cookie;
+use proto::wire::{self, Packet};
 use std::net::UdpSocket;
 use std::time::Duration;
 

@@ -2,8 +2,8 @@
 //! side: a controller running the `stream` middleware answers samples with plans.
 
 use super::controller::Exchange;
-use common::wire::bounds;
-use common::wire::reference::MAX_PLAN_SPAN_NS;
+use proto::wire::bounds;
+use proto::wire::reference::MAX_PLAN_SPAN_NS;
 
 /// §19.1, §19.4 on `ex` (the answers of a session's first samples): every answer is a
 /// reference packet that passes the checks of §19.2 (count, spacing, span, finite values;

@@ -2,8 +2,8 @@
 //! each made from a packet the receiver would otherwise accept, so that only the one
 //! check under test can reject it; and forged tags.
 
-use common::auth::{self, Key, TAG_LEN};
-use common::wire::{self, Packet, MAX_DATAGRAM};
+use proto::auth::{self, Key, TAG_LEN};
+use proto::wire::{self, Packet, MAX_DATAGRAM};
 
 /// The malformed-datagram classes, by the counter name a receiver gives them.
 pub const CLASSES: [&str; 10] = [
@@ -135,8 +135,8 @@ pub fn sealed_with_example_key(packet: &Packet) -> Vec<u8> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use common::wire::vectors::{example_control, example_sensor};
-    use common::wire::DecodeError;
+    use proto::wire::vectors::{example_control, example_sensor};
+    use proto::wire::DecodeError;
 
     /// Each class is rejected by our own receiver for exactly its reason, keyed and not.
     #[test]

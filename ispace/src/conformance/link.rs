@@ -2,8 +2,8 @@
 //! (nanoseconds since it started), and the key, if any, that seals what it sends and
 //! opens what it receives.
 
-use common::auth::{self, Key};
-use common::wire::{self, DecodeError, Packet, MAX_DATAGRAM};
+use proto::auth::{self, Key};
+use proto::wire::{self, DecodeError, Packet, MAX_DATAGRAM};
 use std::net::{SocketAddr, UdpSocket};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -27,7 +27,7 @@ pub struct Link {
     peer: Option<SocketAddr>,
     key: Option<Arc<Key>>,
     /// The controller's cookie (§20), sent with every sealed sample once given.
-    cookie: Option<common::cookie::Cookie>,
+    cookie: Option<proto::cookie::Cookie>,
     origin: Instant,
     /// Datagrams from other addresses, ignored.
     pub strangers: u64,
@@ -107,12 +107,12 @@ impl Link {
     pub fn take_cookie(&mut self, got: &[u8], sent: &[u8]) -> Option<Vec<u8>> {
         let key = self.key.as_deref()?;
         let sealed = wire::SENSOR_LEN + auth::TAG_LEN;
-        if !common::cookie::is_reply(got)
-            || (sent.len() != sealed && sent.len() != sealed + common::cookie::COOKIE_LEN)
+        if !proto::cookie::is_reply(got)
+            || (sent.len() != sealed && sent.len() != sealed + proto::cookie::COOKIE_LEN)
         {
             return None;
         }
-        let reply = common::cookie::open_reply(key, got).ok()?;
+        let reply = proto::cookie::open_reply(key, got).ok()?;
         self.cookie = Some(reply.cookie);
         let mut b = sent[..wire::SENSOR_LEN].to_vec();
         b[4] = wire::PROTOCOL_VERSION;

@@ -12,9 +12,9 @@ use super::expect::Role;
 use super::link::{ms, Link};
 use super::plant_cases as cases;
 use super::plant_reference;
-use common::geom::Command;
 use common::scenario::MiddlewareKind;
-use common::wire::{ControlPacket, Header, Packet, SensorPacket};
+use proto::geom::Command;
+use proto::wire::{ControlPacket, Header, Packet, SensorPacket};
 use std::time::{Duration, Instant};
 
 /// Longest wait for the plant's first sample.

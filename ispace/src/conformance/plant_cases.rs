@@ -8,8 +8,8 @@ use super::plant::{
     same, spacing, Controller, Sample, DONE_SILENCE, HOLD, MIN_RESEND, PERIODIC_CROSSING,
     SAMPLE_WAIT,
 };
-use common::geom::Command;
-use common::wire::FLAG_DONE;
+use proto::geom::Command;
+use proto::wire::FLAG_DONE;
 use std::time::{Duration, Instant};
 
 /// Answer the outstanding sample after [`HOLD`] with speeds A; the next sample must apply

@@ -4,9 +4,9 @@
 
 use super::link::ms;
 use super::plant::{Controller, Sample, BAD, SAMPLE_WAIT};
-use common::auth::{self, Key};
-use common::geom::{Command, Pose};
-use common::wire::{self, Packet, Plan, ReferencePacket, ReferencePoint, MAX_REFERENCE_POINTS};
+use proto::auth::{self, Key};
+use proto::geom::{Command, Pose};
+use proto::wire::{self, Packet, Plan, ReferencePacket, ReferencePoint, MAX_REFERENCE_POINTS};
 
 /// The plan's feed-forward: straight ahead at 0.1 m/s.
 const FEED_FORWARD: Command = Command { v: 0.1, omega: 0.0 };
@@ -146,8 +146,8 @@ fn broken_plans(good: &ReferencePacket, key: Option<&Key>) -> Vec<(&'static str,
 #[cfg(test)]
 mod tests {
     use super::*;
-    use common::wire::vectors::example_control;
-    use common::wire::DecodeError;
+    use proto::wire::vectors::example_control;
+    use proto::wire::DecodeError;
 
     #[test]
     fn each_broken_plan_is_dropped_for_its_reason() {

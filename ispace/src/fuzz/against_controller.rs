@@ -12,12 +12,12 @@
 use super::mutate::Mutator;
 use super::watch::{self, Rss, WARM_UP};
 use super::{drops_total, numbers, Common, FuzzReport, ValidRun, ANSWER_WAIT, RSS_GROWTH_MAX_KB};
-use common::auth::{self, Key};
-use common::cookie::{self, Cookie};
-use common::geom::{Command, Pose};
 use common::plant_core::{secs_to_ns, LoopMode, PlantCore};
 use common::scenario::Resolved;
-use common::wire::{Header, Packet, SensorPacket, MAX_DATAGRAM};
+use proto::auth::{self, Key};
+use proto::cookie::{self, Cookie};
+use proto::geom::{Command, Pose};
+use proto::wire::{Header, Packet, SensorPacket, MAX_DATAGRAM};
 use rand::Rng;
 use std::collections::VecDeque;
 use std::net::{SocketAddr, UdpSocket};
@@ -116,7 +116,7 @@ impl Fuzzer {
 
     fn seal(&self, s: &SensorPacket, cookie: Option<&Cookie>) -> Vec<u8> {
         let mut b = Vec::with_capacity(MAX_DATAGRAM);
-        common::wire::encode(&Packet::Sensor(*s), &mut b);
+        proto::wire::encode(&Packet::Sensor(*s), &mut b);
         if let Some(k) = &self.key {
             auth::seal_with_cookie(k, cookie, &mut b);
         }
@@ -460,7 +460,7 @@ fn valid_session(
         let now = origin.elapsed().as_secs_f64();
         core.handle_timeout(now);
         while let Some(mut pkt) = core.poll_transmit() {
-            common::auth::stamp_send(
+            proto::auth::stamp_send(
                 key.as_deref(),
                 &mut pkt,
                 secs_to_ns(origin.elapsed().as_secs_f64()),

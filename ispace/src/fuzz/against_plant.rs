@@ -11,13 +11,13 @@
 use super::mutate::Mutator;
 use super::watch::{self, Rss, WARM_UP};
 use super::{drops_total, numbers, Common, FuzzReport, ValidRun, ANSWER_WAIT, RSS_GROWTH_MAX_KB};
-use common::auth;
 use common::controller_core::ControllerCore;
-use common::geom::Command;
+use proto::auth;
+use proto::geom::Command;
 
 use common::plant_core::{secs_to_ns, LoopMode, PlantMode};
 use common::scenario::Resolved;
-use common::wire::{self, ControlPacket, Header, Packet, SensorPacket, FLAG_DONE, MAX_DATAGRAM};
+use proto::wire::{self, ControlPacket, Header, Packet, SensorPacket, FLAG_DONE, MAX_DATAGRAM};
 use rand::Rng;
 use std::net::{SocketAddr, UdpSocket};
 use std::time::{Duration, Instant};
@@ -30,7 +30,7 @@ const SEQ_AHEAD: u64 = 1_000;
 struct Fuzzer {
     socket: UdpSocket,
     peer: Option<SocketAddr>,
-    key: Option<std::sync::Arc<common::auth::Key>>,
+    key: Option<std::sync::Arc<proto::auth::Key>>,
     origin: Instant,
     sent: u64,
     received: u64,

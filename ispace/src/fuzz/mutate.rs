@@ -7,10 +7,10 @@
 //! and per side a kind of its own (a reference packet with a random plan towards a
 //! plant, a sample with a forged cookie or a cookie reply with random fields).
 
-use common::auth::{self, Key, TAG_LEN};
-use common::cookie::{self, Cookie, CookieReply, COOKIE_LEN};
-use common::geom::{Command, Pose};
-use common::wire::{
+use proto::auth::{self, Key, TAG_LEN};
+use proto::cookie::{self, Cookie, CookieReply, COOKIE_LEN};
+use proto::geom::{Command, Pose};
+use proto::wire::{
     self, ControlPacket, Packet, Plan, ReferencePacket, ReferencePoint, SensorPacket, MAX_DATAGRAM,
     MAX_REFERENCE_POINTS,
 };
@@ -319,7 +319,7 @@ impl Mutator {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use common::wire::vectors::{example_control, example_sensor};
+    use proto::wire::vectors::{example_control, example_sensor};
 
     /// The same seed makes the same datagrams; every class is made; none is longer than
     /// a receiver could be handed by a socket.

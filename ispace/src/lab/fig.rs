@@ -106,7 +106,7 @@ pub fn four_panel(title: &str, path: &Path, rows: &[TrajectoryRow], goal_t: Opti
 #[cfg(test)]
 mod tests {
     use super::*;
-    use common::geom::{Command, Pose};
+    use proto::geom::{Command, Pose};
 
     fn row(t: f64) -> TrajectoryRow {
         TrajectoryRow {

@@ -6,8 +6,8 @@
 
 use super::{resolve, scenario, Common};
 use crate::out::outln;
-use common::geom::{Command, Pose};
 use common::ugv::{Ugv, UgvParams};
+use proto::geom::{Command, Pose};
 use std::time::Instant;
 
 #[derive(clap::Args, Debug, Clone)]

@@ -5,9 +5,9 @@
 //! short, a wrong magic, ...), it is read as an answer to the outstanding sample with the
 //! last command's speeds.
 
-use common::auth::{self, Key, TAG_LEN};
-use common::wire::{self, ControlPacket, DecodeError, Header, Packet, SensorPacket};
-use common::wire::{FLAG_DONE, KIND_REFERENCE};
+use proto::auth::{self, Key, TAG_LEN};
+use proto::wire::{self, ControlPacket, DecodeError, Header, Packet, SensorPacket};
+use proto::wire::{FLAG_DONE, KIND_REFERENCE};
 
 /// What the plant sent and took last.
 #[derive(Default)]

@@ -14,8 +14,8 @@
 //! `unknown_plant`.
 
 use crate::{keep_at_most, PlantTiming, RTT_LOG_MAX};
-use common::drops::DropCounters;
 use common::plant_core::{secs_to_ns, PlantConfig, PlantCore, PlantSummary};
+use proto::drops::DropCounters;
 use shell::mmsg::{RecvBatch, SendBatch};
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
@@ -273,7 +273,7 @@ fn queue(s: &mut Slot, now: f64, to: SocketAddr, tx: &mut SendBatch, fd: RawFd, 
     let (core, local) = (&mut s.core, (now - s.offset).max(0.0));
     let key = core.config().key.clone();
     while let Some(mut pkt) = core.poll_transmit() {
-        common::auth::stamp_send(key.as_deref(), &mut pkt, secs_to_ns(local));
+        proto::auth::stamp_send(key.as_deref(), &mut pkt, secs_to_ns(local));
         if tx.is_full() {
             flush(tx, fd, errors);
         }
@@ -339,8 +339,8 @@ fn wait_writable(fd: RawFd, secs: f64) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use common::geom::Command;
-    use common::wire::{encode, ControlPacket, Header, Packet};
+    use proto::geom::Command;
+    use proto::wire::{encode, ControlPacket, Header, Packet};
 
     #[test]
     fn plant_id_is_read_from_the_header_bytes() {
