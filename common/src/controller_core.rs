@@ -407,24 +407,10 @@ impl<A: Clone + Eq + Hash> ControllerCore<A> {
             return;
         };
         self.last_in_session = true;
-        if self.key.is_some() && !session.window.accept(sensor.header.seq) {
-            return self.counters.drops.count("replay");
-        }
-        session.validation.on_received(bytes.len());
-        session.validation.on_applied(sensor.applied_sample_seq);
-        if sensor.sample_seq <= session.last_sample_seq {
-            return self.counters.drops.count("stale");
-        }
-        // Over its handling budget: not decided on (the plant's next sample may be).
-        if !session.budget.refill(now, self.cfg.limits.cpu_budget) {
-            return self.counters.drops.count("cpu_budget");
-        }
-        // A jump no real plant makes (46 h of samples at 10 ms): garbage that would
-        // otherwise make every later genuine sample "stale".
-        if session.last_sample_seq > 0
-            && sensor.sample_seq - session.last_sample_seq > MAX_SAMPLE_SEQ_JUMP
-        {
-            return self.counters.drops.count("seq_jump");
+        let keyed = self.key.is_some();
+        let limits = &self.cfg.limits;
+        if let Err(reason) = take_sample(keyed, limits, session, &sensor, bytes.len(), now) {
+            return self.counters.drops.count(reason);
         }
         // Only a sample the session takes keeps it alive: replays and stale copies do not.
         session.last_seen = now;
@@ -434,44 +420,18 @@ impl<A: Clone + Eq + Hash> ControllerCore<A> {
         if let Some(e) = decision.prediction_error {
             self.prediction_errors.push(e);
         }
-        let now_ns = secs_to_ns(now);
         session.tx_seq += 1;
-        let answer = ControlPacket {
-            header: Header {
-                plant_id: sensor.header.plant_id,
-                epoch: sensor.header.epoch,
-                seq: session.tx_seq,
-                send_time_ns: now_ns,
-            },
-            echo_sample_seq: sensor.sample_seq,
-            echo_sample_time_ns: sensor.sample_time_ns,
-            cmd: decision.cmd,
-            ctrl_recv_ns: now_ns,
-            ctrl_send_ns: now_ns,
-            flags: if decision.done { FLAG_DONE } else { 0 },
-        };
-        let reply = match plan {
-            Some(plan) => Packet::Reference(ReferencePacket { answer, plan }),
-            None => Packet::Control(answer),
-        };
+        let answer = answer_to(&sensor, &decision, session.tx_seq, secs_to_ns(now));
         self.last_decision = Some(decision);
-        let mut buf = sealed(self.key.as_deref(), &reply);
-        if !session.validation.allows(buf.len()) {
-            // Unvalidated address over its budget: the answer without its plan if that
-            // fits, else nothing.
-            let plain = sealed(self.key.as_deref(), &Packet::Control(answer));
-            if plan.is_none() || !session.validation.allows(plain.len()) {
-                return self.counters.drops.count("unvalidated_address");
+        let key = self.key.as_deref();
+        match reply_bytes(key, &session.validation, &mut self.counters, answer, plan) {
+            Some(buf) => {
+                session.validation.on_sent(buf.len(), sensor.sample_seq);
+                self.tx.push_back((session.addr.clone(), buf));
+                self.counters.replies += 1;
             }
-            self.counters.plans_withheld += 1;
-            buf = plain;
-        } else if let Some(plan) = plan {
-            self.counters.plans += 1;
-            self.counters.plan_points += plan.len() as u64;
+            None => self.counters.drops.count("unvalidated_address"),
         }
-        session.validation.on_sent(buf.len(), sensor.sample_seq);
-        self.tx.push_back((session.addr.clone(), buf));
-        self.counters.replies += 1;
     }
 
     /// Unkeyed: the session of `(from, plant id)`, opened or reset to a new epoch as needed.
@@ -647,6 +607,90 @@ pub fn source_of_socket(a: &std::net::SocketAddr) -> std::net::SocketAddr {
     std::net::SocketAddr::new(crate::proxy_core::source_of_addr(a), 0)
 }
 
+/// Whether `session` takes `sensor` (`len` bytes, at `now`), else the reason it drops it:
+/// a replay (`keyed`), a stale or jumping sample, or a session over its handling budget.
+/// Every datagram that passed the replay window counts towards the address's validation.
+fn take_sample<A>(
+    keyed: bool,
+    limits: &Limits,
+    session: &mut Session<A>,
+    sensor: &SensorPacket,
+    len: usize,
+    now: f64,
+) -> Result<(), &'static str> {
+    if keyed && !session.window.accept(sensor.header.seq) {
+        return Err("replay");
+    }
+    session.validation.on_received(len);
+    session.validation.on_applied(sensor.applied_sample_seq);
+    if sensor.sample_seq <= session.last_sample_seq {
+        return Err("stale");
+    }
+    // Over its handling budget: not decided on (the plant's next sample may be).
+    if !session.budget.refill(now, limits.cpu_budget) {
+        return Err("cpu_budget");
+    }
+    // A jump no real plant makes (46 h of samples at 10 ms): garbage that would
+    // otherwise make every later genuine sample "stale".
+    if session.last_sample_seq > 0
+        && sensor.sample_seq - session.last_sample_seq > MAX_SAMPLE_SEQ_JUMP
+    {
+        return Err("seq_jump");
+    }
+    Ok(())
+}
+
+/// The answer to `sensor`: `decision`'s command, the session's `seq`, stamped `now_ns`
+/// (received and sent; the I/O layer restamps the send as the datagram leaves).
+fn answer_to(sensor: &SensorPacket, decision: &Decision, seq: u64, now_ns: u64) -> ControlPacket {
+    ControlPacket {
+        header: Header {
+            plant_id: sensor.header.plant_id,
+            epoch: sensor.header.epoch,
+            seq,
+            send_time_ns: now_ns,
+        },
+        echo_sample_seq: sensor.sample_seq,
+        echo_sample_time_ns: sensor.sample_time_ns,
+        cmd: decision.cmd,
+        ctrl_recv_ns: now_ns,
+        ctrl_send_ns: now_ns,
+        flags: if decision.done { FLAG_DONE } else { 0 },
+    }
+}
+
+/// The reply's bytes (`answer` with `plan`, sealed with `key`), as much of it as the
+/// address's `validation` allows: the answer without its plan if only that fits
+/// (`plans_withheld`), `None` if not even that.
+fn reply_bytes(
+    key: Option<&crate::auth::Key>,
+    validation: &AddressValidation,
+    counters: &mut ControllerCounters,
+    answer: ControlPacket,
+    plan: Option<Plan>,
+) -> Option<Vec<u8>> {
+    let reply = match plan {
+        Some(plan) => Packet::Reference(ReferencePacket { answer, plan }),
+        None => Packet::Control(answer),
+    };
+    let buf = sealed(key, &reply);
+    if validation.allows(buf.len()) {
+        if let Some(plan) = plan {
+            counters.plans += 1;
+            counters.plan_points += plan.len() as u64;
+        }
+        return Some(buf);
+    }
+    // Unvalidated address over its budget: the answer without its plan if that fits,
+    // else nothing.
+    let plain = sealed(key, &Packet::Control(answer));
+    if plan.is_none() || !validation.allows(plain.len()) {
+        return None;
+    }
+    counters.plans_withheld += 1;
+    Some(plain)
+}
+
 /// `p` encoded, and sealed with `key` if there is one.
 fn sealed(key: Option<&crate::auth::Key>, p: &Packet) -> Vec<u8> {
     let mut buf = Vec::with_capacity(wire::MAX_DATAGRAM);
@@ -673,27 +717,7 @@ fn decide<A>(
     let measured_vel = cfg.drive.body_velocity(sensor.wheel_speeds);
     let pose = sensor.pose;
     let sample_t = sensor.sample_time_ns as f64 * 1e-9;
-    // The sample reports the RTT of the command the robot applies: its prediction is
-    // checked, and older ones (overtaken, or lost) are forgotten.
-    let mut closed = None;
-    while let Some(&p) = s.predictions.front() {
-        if p.0 > sensor.rtt_sample_seq {
-            break;
-        }
-        s.predictions.pop_front();
-        if p.0 == sensor.rtt_sample_seq {
-            closed = Some(p);
-        }
-    }
-    let prediction_error = closed.and_then(|(_, t0, predicted)| {
-        landing_error(
-            predicted,
-            t0 + sensor.last_rtt_s,
-            sample_t,
-            pose,
-            measured_vel,
-        )
-    });
+    let prediction_error = close_prediction(&mut s.predictions, sensor, measured_vel);
     mw.handle_sample(
         now,
         &Sample {
@@ -742,6 +766,35 @@ fn decide<A>(
         plan_span: plan.map_or(0.0, |p| p.end_s()),
     };
     (decision, plan)
+}
+
+/// The error of the prediction `sensor` closes: the sample reports the RTT of the command
+/// the robot applies, so its prediction is checked, and older ones (overtaken, or lost)
+/// are forgotten.
+fn close_prediction(
+    predictions: &mut VecDeque<(u64, f64, Pose)>,
+    sensor: &SensorPacket,
+    measured_vel: Command,
+) -> Option<f64> {
+    let mut closed = None;
+    while let Some(&p) = predictions.front() {
+        if p.0 > sensor.rtt_sample_seq {
+            break;
+        }
+        predictions.pop_front();
+        if p.0 == sensor.rtt_sample_seq {
+            closed = Some(p);
+        }
+    }
+    closed.and_then(|(_, t0, predicted)| {
+        landing_error(
+            predicted,
+            t0 + sensor.last_rtt_s,
+            sensor.sample_time_ns as f64 * 1e-9,
+            sensor.pose,
+            measured_vel,
+        )
+    })
 }
 
 /// Longest gap (s) from a command's landing to the next sample that is carried back.

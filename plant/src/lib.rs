@@ -199,41 +199,18 @@ pub async fn run_session<R: Robot>(
         Some(out) => Some(record::PlantRecorder::start(&out, &run, &clock)?),
         None => None,
     };
-    if let Some(w) = run.csv.as_mut() {
-        let source = core.robot().pose_source();
-        if source != "ground_truth" {
-            // No ground truth: say what the pose columns (and the costs) are.
-            writeln!(
-                w,
-                "# pose from {source} (no ground truth); dist and J1 from it"
-            )?;
-        }
-        writeln!(w, "{}", TrajectoryRow::CSV_HEADER)?;
-    }
-    let (timer, spin) = match run.timer {
-        TimerMode::Tokio => (None, Duration::ZERO),
-        TimerMode::Precise { spin } => (Some(timer::TickTimer::new()?), spin),
-    };
-    let mut timing = PlantTiming {
-        timer: match run.timer {
-            TimerMode::Tokio => "tokio".into(),
-            TimerMode::Precise { spin } => format!("precise(spin {} us)", spin.as_micros()),
-        },
-        ..PlantTiming::default()
-    };
+    write_csv_header(&mut run.csv, core.robot().pose_source())?;
+    let (timer, spin, mut timing) = timer_of(run.timer)?;
     if let Err(e) = stamped::enable_timestamps(&socket) {
         tracing::debug!("SO_TIMESTAMPNS refused ({e}): no command-latency figures");
     }
     tokio::pin!(shutdown);
     let mut buf = vec![0u8; 2048];
-    let mut next_progress = 0.0;
     let mut send_errors = 0u64;
     core.handle_timeout(clock.now());
     // The instant of the last tick, until its sample (if any) has been sent.
     let mut tick_at: Option<f64> = None;
-    // One drop reason taking every reply (a key that differs) is warned about once.
-    let mut dominance = proto::drops::Dominance::new();
-    let mut next_drop_check = 0.0;
+    let mut watch = Watch::default();
     loop {
         flush(
             &mut core,
@@ -248,17 +225,7 @@ pub async fn run_session<R: Robot>(
             keep(&mut timing.sample_to_send, clock.now() - t);
         }
         drain_rows(&mut core, &mut run.csv, &mut rec)?;
-        if let Some(every) = run.progress_every {
-            let now = clock.now();
-            if now >= next_progress {
-                next_progress = now + every;
-                print_progress(&core);
-            }
-        }
-        if clock.now() >= next_drop_check {
-            next_drop_check = clock.now() + 1.0;
-            warn_dominant(&mut dominance, &core);
-        }
+        watch.check(&clock, run.progress_every, &core);
         if core.finished().is_some() {
             break;
         }
@@ -284,14 +251,7 @@ pub async fn run_session<R: Robot>(
                     warm_path();
                 }
                 if timer.is_some() {
-                    // Busy-wait to the tick, applying any command that arrives meanwhile.
-                    while Instant::now() < at {
-                        match socket.try_io(Interest::READABLE, || stamped::recv_stamped(&socket, &mut buf)) {
-                            Ok(r) => on_datagram(&mut core, &clock, run.controller, Ok(r), &buf, &mut timing, &mut rec),
-                            Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => std::hint::spin_loop(),
-                            Err(e) => on_datagram(&mut core, &clock, run.controller, Err(e), &buf, &mut timing, &mut rec),
-                        }
-                    }
+                    spin_to(at, &socket, &mut buf, &mut core, &clock, run.controller, &mut timing, &mut rec);
                 }
                 let now = clock.now();
                 keep(&mut timing.tick_late, now - deadline);
@@ -303,26 +263,123 @@ pub async fn run_session<R: Robot>(
             }
         }
     }
-    warn_dominant(&mut dominance, &core);
+    warn_dominant(&mut watch.dominance, &core);
     drain_rows(&mut core, &mut run.csv, &mut rec)?;
+    let timing = finish_run(&core, &mut run, send_errors, timing, rec)?;
+    Ok((core, timing))
+}
+
+/// What the loop prints or warns about now and then: the progress line (every
+/// `progress_every` s) and one drop reason taking every reply (a key that differs; checked
+/// every second, warned about once).
+#[derive(Default)]
+struct Watch {
+    next_progress: f64,
+    next_drop_check: f64,
+    dominance: proto::drops::Dominance,
+}
+
+impl Watch {
+    fn check<R: Robot>(
+        &mut self,
+        clock: &Clock,
+        progress_every: Option<f64>,
+        core: &PlantSession<R>,
+    ) {
+        if let Some(every) = progress_every {
+            let now = clock.now();
+            if now >= self.next_progress {
+                self.next_progress = now + every;
+                print_progress(core);
+            }
+        }
+        if clock.now() >= self.next_drop_check {
+            self.next_drop_check = clock.now() + 1.0;
+            warn_dominant(&mut self.dominance, core);
+        }
+    }
+}
+
+/// Busy-wait to the tick `at`, applying any command that arrives meanwhile.
+#[allow(clippy::too_many_arguments)]
+fn spin_to<R: Robot>(
+    at: Instant,
+    socket: &UdpSocket,
+    buf: &mut [u8],
+    core: &mut PlantSession<R>,
+    clock: &Clock,
+    controller: SocketAddr,
+    timing: &mut PlantTiming,
+    rec: &mut Option<record::PlantRecorder>,
+) {
+    while Instant::now() < at {
+        match socket.try_io(Interest::READABLE, || stamped::recv_stamped(socket, buf)) {
+            Ok(r) => on_datagram(core, clock, controller, Ok(r), buf, timing, rec),
+            Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => std::hint::spin_loop(),
+            Err(e) => on_datagram(core, clock, controller, Err(e), buf, timing, rec),
+        }
+    }
+}
+
+/// The ground-truth CSV's header, after a note when the pose is not ground truth but the
+/// robot's `source`.
+fn write_csv_header(csv: &mut Option<Box<dyn Write + Send>>, source: &str) -> anyhow::Result<()> {
+    if let Some(w) = csv.as_mut() {
+        if source != "ground_truth" {
+            // No ground truth: say what the pose columns (and the costs) are.
+            writeln!(
+                w,
+                "# pose from {source} (no ground truth); dist and J1 from it"
+            )?;
+        }
+        writeln!(w, "{}", TrajectoryRow::CSV_HEADER)?;
+    }
+    Ok(())
+}
+
+/// The tick timer of `mode` (none: tokio's), how long before a tick to wake and spin, and
+/// the timing figures naming the timer.
+fn timer_of(mode: TimerMode) -> anyhow::Result<(Option<timer::TickTimer>, Duration, PlantTiming)> {
+    let (timer, spin) = match mode {
+        TimerMode::Tokio => (None, Duration::ZERO),
+        TimerMode::Precise { spin } => (Some(timer::TickTimer::new()?), spin),
+    };
+    let timing = PlantTiming {
+        timer: match mode {
+            TimerMode::Tokio => "tokio".into(),
+            TimerMode::Precise { spin } => format!("precise(spin {} us)", spin.as_micros()),
+        },
+        ..PlantTiming::default()
+    };
+    Ok((timer, spin, timing))
+}
+
+/// After the loop: flush the CSV, print the last progress line, warn of send errors, and
+/// close the recording (one that failed is reported, not the run failed: the robot is
+/// stopped and the run's results stand).
+fn finish_run<R: Robot>(
+    core: &PlantSession<R>,
+    run: &mut PlantRun,
+    send_errors: u64,
+    timing: PlantTiming,
+    rec: Option<record::PlantRecorder>,
+) -> anyhow::Result<PlantTiming> {
     if let Some(w) = run.csv.as_mut() {
         w.flush()?;
     }
     if run.progress_every.is_some() {
-        print_progress(&core);
+        print_progress(core);
     }
     if send_errors > 0 {
         tracing::warn!(send_errors, "some sensor packets could not be sent");
     }
     let mut timing = timing.finish();
-    // A recording that failed is reported, not the run failed: the robot is stopped and
-    // the run's results stand.
     match rec.map(record::PlantRecorder::finish) {
         Some(Ok(w)) => timing.recording = Some(w),
         Some(Err(e)) => tracing::warn!("recording incomplete: {e}"),
         None => {}
     }
-    Ok((core, timing))
+    Ok(timing)
 }
 
 /// Warn once when one drop reason takes the replies ([`proto::drops::Dominance`]).

@@ -50,6 +50,41 @@ struct Latest {
     delivery: Mutex<Vec<f64>>,
 }
 
+impl Latest {
+    /// Take odometry `o` (delivered by DDS in `delivery` s, if it says) as the newest
+    /// reading, unless its pose or twist is not finite.
+    fn take(&self, o: Odometry, delivery: Option<f64>) {
+        let (pose, vel) = (o.pose(), o.velocity());
+        let finite = [pose.x, pose.y, pose.phi, vel.v, vel.omega]
+            .iter()
+            .all(|x| x.is_finite());
+        if !finite {
+            self.rejected.fetch_add(1, Ordering::Relaxed);
+            return;
+        }
+        let at = Instant::now();
+        *self.reading.lock().unwrap_or_else(|e| e.into_inner()) = Some(Reading { pose, vel, at });
+        self.received.fetch_add(1, Ordering::Relaxed);
+        self.arrived.notify_all();
+        if let Some(d) = delivery {
+            let mut v = self.delivery.lock().unwrap_or_else(|e| e.into_inner());
+            if v.len() < DELIVERY_KEPT {
+                v.push(d);
+            }
+        }
+    }
+
+    /// The first reading, waiting up to `wait` for it.
+    fn wait_first(&self, wait: Duration) -> Option<Reading> {
+        let guard = self.reading.lock().unwrap_or_else(|e| e.into_inner());
+        let (guard, _) = self
+            .arrived
+            .wait_timeout_while(guard, wait, |r| r.is_none())
+            .unwrap_or_else(|e| e.into_inner());
+        *guard
+    }
+}
+
 /// Delivery times kept (an hour of odometry at 50 Hz).
 const DELIVERY_KEPT: usize = 180_000;
 
@@ -107,27 +142,7 @@ impl Ros2Robot {
         let listener = Listener::spawn(
             "odom",
             sub,
-            move |o: Odometry, delivery: Option<f64>| {
-                let (pose, vel) = (o.pose(), o.velocity());
-                let finite = [pose.x, pose.y, pose.phi, vel.v, vel.omega]
-                    .iter()
-                    .all(|x| x.is_finite());
-                if !finite {
-                    shared.rejected.fetch_add(1, Ordering::Relaxed);
-                    return;
-                }
-                let at = Instant::now();
-                *shared.reading.lock().unwrap_or_else(|e| e.into_inner()) =
-                    Some(Reading { pose, vel, at });
-                shared.received.fetch_add(1, Ordering::Relaxed);
-                shared.arrived.notify_all();
-                if let Some(d) = delivery {
-                    let mut v = shared.delivery.lock().unwrap_or_else(|e| e.into_inner());
-                    if v.len() < DELIVERY_KEPT {
-                        v.push(d);
-                    }
-                }
-            },
+            move |o: Odometry, delivery: Option<f64>| shared.take(o, delivery),
             move || {
                 bad.rejected.fetch_add(1, Ordering::Relaxed);
             },
@@ -152,19 +167,7 @@ impl Ros2Robot {
             _node: node,
         };
         robot.publish(Command::STOP);
-        let first = {
-            let guard = robot
-                .latest
-                .reading
-                .lock()
-                .unwrap_or_else(|e| e.into_inner());
-            let (guard, _) = robot
-                .latest
-                .arrived
-                .wait_timeout_while(guard, wait, |r| r.is_none())
-                .unwrap_or_else(|e| e.into_inner());
-            *guard
-        };
+        let first = robot.latest.wait_first(wait);
         let Some(first) = first else {
             return Err(Ros2Error(format!(
                 "no odometry on {} (domain {}, namespace {}) within {:.0} s",

@@ -158,6 +158,32 @@ fn binned_moments(proto: &TruncLognormal, c: f64, s: f64) -> Option<(f64, f64, T
     Some((st.mean, st.std, law))
 }
 
+/// The Newton step at `x` (residual `r`) of `resid`, with a forward-difference Jacobian.
+fn newton_step(
+    resid: &impl Fn([f64; 2]) -> Option<[f64; 2]>,
+    x: [f64; 2],
+    r: [f64; 2],
+) -> Result<[f64; 2], RttError> {
+    let h = [1e-7, 1e-7];
+    let mut jac = [[0.0; 2]; 2];
+    for j in 0..2 {
+        let mut xp = x;
+        xp[j] += h[j];
+        let rp = resid(xp).ok_or_else(|| RttError::Fit("Jacobian left the domain".into()))?;
+        for i in 0..2 {
+            jac[i][j] = (rp[i] - r[i]) / h[j];
+        }
+    }
+    let det = jac[0][0] * jac[1][1] - jac[0][1] * jac[1][0];
+    if det == 0.0 || !det.is_finite() {
+        return Err(RttError::Fit("singular Jacobian".into()));
+    }
+    Ok([
+        (jac[1][1] * r[0] - jac[0][1] * r[1]) / det,
+        (-jac[1][0] * r[0] + jac[0][0] * r[1]) / det,
+    ])
+}
+
 /// Fit a [`TruncLognormal`] on `[lo_us, hi_us)` with `bin_us` bins whose binned, truncated
 /// law has the given `mean` and `std` (seconds), with equal untruncated tails beyond the
 /// bounds. Damped Newton on `(c, ln s)` with a finite-difference Jacobian.
@@ -197,24 +223,7 @@ pub fn fit_truncated_lognormal(
                 .ok_or_else(|| RttError::Fit("lost the domain".into()))?;
             return Ok(law);
         }
-        let h = [1e-7, 1e-7];
-        let mut jac = [[0.0; 2]; 2];
-        for j in 0..2 {
-            let mut xp = x;
-            xp[j] += h[j];
-            let rp = resid(xp).ok_or_else(|| RttError::Fit("Jacobian left the domain".into()))?;
-            for i in 0..2 {
-                jac[i][j] = (rp[i] - r[i]) / h[j];
-            }
-        }
-        let det = jac[0][0] * jac[1][1] - jac[0][1] * jac[1][0];
-        if det == 0.0 || !det.is_finite() {
-            return Err(RttError::Fit("singular Jacobian".into()));
-        }
-        let dx = [
-            (jac[1][1] * r[0] - jac[0][1] * r[1]) / det,
-            (-jac[1][0] * r[0] + jac[0][0] * r[1]) / det,
-        ];
+        let dx = newton_step(&resid, x, r)?;
         let mut step = 1.0;
         loop {
             let xn = [x[0] - step * dx[0], x[1] - step * dx[1]];

@@ -364,8 +364,24 @@ impl Scenario {
         )
     }
 
-    /// Check every value (the files it names are read by [`Resolved::new`]'s caller).
+    /// Check every value (the files it names are read by [`Resolved::new`]'s caller), in
+    /// the order of the sections: the first invalid one is the error.
     pub fn validate(&self) -> Result<(), ScenarioError> {
+        self.validate_plant()?;
+        if self.path.trim().is_empty() {
+            return Err(setting("path", "empty"));
+        }
+        if let RobotSource::Params(r) = &self.robot {
+            r.validate().map_err(|e| setting("robot", e))?;
+        }
+        self.validate_controller()?;
+        self.validate_tracker()?;
+        self.gsm_config_for(&UgvParams::ana2())?;
+        self.validate_network()
+    }
+
+    /// The plant's settings (and the goal radius, which the plant applies).
+    fn validate_plant(&self) -> Result<(), ScenarioError> {
         let p = &self.plant;
         if !(p.period.is_finite() && p.period > 0.0 && p.period <= 1.0) {
             return Err(setting(
@@ -385,12 +401,12 @@ impl Scenario {
                 ));
             }
         }
-        if self.path.trim().is_empty() {
-            return Err(setting("path", "empty"));
-        }
-        if let RobotSource::Params(r) = &self.robot {
-            r.validate().map_err(|e| setting("robot", e))?;
-        }
+        Ok(())
+    }
+
+    /// The controller's settings but its tracker's.
+    fn validate_controller(&self) -> Result<(), ScenarioError> {
+        let p = &self.plant;
         let c = &self.controller;
         positive("controller.epsilon", c.epsilon)?;
         positive("controller.k_max", c.k_max)?;
@@ -438,7 +454,12 @@ impl Scenario {
                 ),
             ));
         }
-        let t = &c.tracker;
+        Ok(())
+    }
+
+    /// The parameters of the tracker the controller runs.
+    fn validate_tracker(&self) -> Result<(), ScenarioError> {
+        let t = &self.controller.tracker;
         match t.kind {
             TrackerName::Qc => {
                 positive("controller.tracker.qc.alpha", t.qc.alpha)?;
@@ -466,7 +487,11 @@ impl Scenario {
                 }
             }
         }
-        self.gsm_config_for(&UgvParams::ana2())?;
+        Ok(())
+    }
+
+    /// The network's settings.
+    fn validate_network(&self) -> Result<(), ScenarioError> {
         let n = &self.network;
         if !(n.extra_delay.is_finite() && (0.0..=MAX_RTT_S).contains(&n.extra_delay)) {
             return Err(setting(
