@@ -144,23 +144,11 @@ impl DirImpairments {
             .map_err(|(setting, msg)| format!("--{setting} {msg}"))
     }
 
-    /// [`DirImpairments::validate`] for direction `dir` of a scenario: the message names
-    /// both flags that set the value and its scenario key, e.g. `--loss/--loss-down
-    /// (network.down.loss): 2 must be a probability in [0, 1]`.
-    pub fn validate_in(&self, dir: Dir) -> Result<(), String> {
-        self.check().map_err(|(setting, msg)| {
-            let key = match setting {
-                "rate" => "rate.bytes_per_s",
-                "rate-queue" => "rate.queue",
-                other => other,
-            };
-            let flags = if setting == "rate-queue" {
-                "--rate-queue".to_string()
-            } else {
-                format!("--{setting}/--{setting}-{dir}")
-            };
-            format!("{flags} (network.{dir}.{key}): {msg}")
-        })
+    /// [`DirImpairments::validate`] for direction `dir` of a scenario: the error names
+    /// both flags that set the value and its scenario key ([`ImpairmentError`]).
+    pub fn validate_in(&self, dir: Dir) -> Result<(), ImpairmentError> {
+        self.check()
+            .map_err(|(setting, msg)| ImpairmentError { dir, setting, msg })
     }
 
     /// The first bad value: its setting's flag name and what is wrong with it.
@@ -183,6 +171,43 @@ impl DirImpairments {
             }
         }
         Ok(())
+    }
+}
+
+/// A bad impairment value in one direction of a scenario: the setting (its flag's name
+/// without the direction, as [`DirImpairments::validate`] names it) and what is wrong. Its
+/// message names both flags that set the value and its scenario key, e.g. `--loss/--loss-down
+/// (network.down.loss): 2 must be a probability in [0, 1]`.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{} (network.{dir}.{}): {msg}", self.flags(), self.key_in_direction())]
+pub struct ImpairmentError {
+    pub dir: Dir,
+    pub setting: &'static str,
+    pub msg: String,
+}
+
+impl ImpairmentError {
+    /// The setting's key within its direction's section (`loss`, `rate.queue`, ...).
+    pub fn key_in_direction(&self) -> &'static str {
+        match self.setting {
+            "rate" => "rate.bytes_per_s",
+            "rate-queue" => "rate.queue",
+            other => other,
+        }
+    }
+
+    /// The scenario key (`network.down.loss`).
+    pub fn key(&self) -> String {
+        format!("network.{}.{}", self.dir, self.key_in_direction())
+    }
+
+    /// The flags that set the value: both directions' and this one's (the rate's queue has
+    /// one flag for both).
+    pub fn flags(&self) -> String {
+        match self.setting {
+            "rate-queue" => "--rate-queue".to_string(),
+            s => format!("--{s}/--{s}-{}", self.dir),
+        }
     }
 }
 

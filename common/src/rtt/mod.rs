@@ -49,7 +49,7 @@ pub use dir::Dir;
 pub use drops::{DropReason, NetworkDrops};
 pub use error::RttError;
 pub use histogram::{Bin, HistStats, Histogram};
-pub use impair::{DirImpairments, Gilbert, ImpairCounts, Impairments, RateLimit};
+pub use impair::{DirImpairments, Gilbert, ImpairCounts, ImpairmentError, Impairments, RateLimit};
 pub use ispace::{fit_truncated_lognormal, TruncLognormal, ISPACE_LOGNORMAL};
 pub use link::{Link, Released};
 pub use model::RttModel;

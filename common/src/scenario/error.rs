@@ -43,6 +43,7 @@ pub const FLAGS: &[(&str, &str)] = &[
     ("controller.tracker.vp.d0", "--vp-d0"),
     ("controller.tracker.vp.speed", "--vp-speed"),
     ("network.rtt", "--rtt"),
+    ("key_file", "--key-file"),
 ];
 
 /// The command-line flag of scenario key `key` (`controller.epsilon` -> `--epsilon`).
@@ -58,30 +59,48 @@ pub enum ScenarioError {
     #[error("{} ({key}): {msg}", flag_of(key).unwrap_or("--?"))]
     Setting { key: &'static str, msg: String },
     /// A file the scenario names (the path, the robot, the key, the RTT law) could not be
-    /// read or parsed: `--flag FILE: why`.
-    #[error("{what}: {msg}")]
-    File { what: String, msg: String },
+    /// read or parsed: `--flag FILE: why` (the setting's `key`; no `file` for a builtin
+    /// name that is not one).
+    #[error("{}{}: {msg}", flag_of(key).unwrap_or("--?"), file.as_deref().map(|f| format!(" {f}")).unwrap_or_default())]
+    File {
+        key: &'static str,
+        file: Option<String>,
+        msg: String,
+    },
     /// The scenario's TOML text (its syntax, an unknown key), with the line.
     #[error("{0}")]
     Text(String),
-    /// A direction's impairments (the message names the flag).
+    /// A direction's impairments: the flags and the key by the rule of their setting.
     #[error("{0}")]
-    Impairment(String),
+    Impairment(#[from] crate::rtt::ImpairmentError),
 }
 
 impl ScenarioError {
-    /// A file error: `what` names the flag and the file.
-    pub fn file(what: impl fmt::Display, msg: impl fmt::Display) -> Self {
+    /// A file error: the file `file` the setting `key` (which must be in [`FLAGS`]) names.
+    pub fn file(key: &'static str, file: impl fmt::Display, msg: impl fmt::Display) -> Self {
+        debug_assert!(flag_of(key).is_some(), "{key} has no flag in FLAGS");
         Self::File {
-            what: what.to_string(),
+            key,
+            file: Some(file.to_string()),
             msg: msg.to_string(),
         }
     }
 
-    /// The scenario key of a setting error.
+    /// A file error of the setting `key` naming no file (a builtin name that is not one).
+    pub fn unnamed_file(key: &'static str, msg: impl fmt::Display) -> Self {
+        debug_assert!(flag_of(key).is_some(), "{key} has no flag in FLAGS");
+        Self::File {
+            key,
+            file: None,
+            msg: msg.to_string(),
+        }
+    }
+
+    /// The scenario key of a setting or a file error (an impairment's is
+    /// [`crate::rtt::ImpairmentError::key`]).
     pub fn key(&self) -> Option<&'static str> {
         match self {
-            Self::Setting { key, .. } => Some(key),
+            Self::Setting { key, .. } | Self::File { key, .. } => Some(key),
             _ => None,
         }
     }
@@ -114,5 +133,27 @@ mod tests {
         unique.dedup();
         assert_eq!(unique.len(), keys.len(), "a key twice in FLAGS");
         assert!(FLAGS.iter().all(|(_, f)| f.starts_with("--")));
+    }
+
+    #[test]
+    fn file_and_impairment_errors_name_the_flag_and_the_key() {
+        let e = ScenarioError::file("robot", "r.toml", "no such file");
+        assert_eq!(e.to_string(), "--robot r.toml: no such file");
+        assert_eq!(e.key(), Some("robot"));
+        let e = ScenarioError::unnamed_file("path", "unknown builtin");
+        assert_eq!(e.to_string(), "--path: unknown builtin");
+        let bad = crate::rtt::DirImpairments {
+            loss: 2.0,
+            ..Default::default()
+        };
+        let e = ScenarioError::from(bad.validate_in(crate::rtt::Dir::Down).unwrap_err());
+        assert_eq!(
+            e.to_string(),
+            "--loss/--loss-down (network.down.loss): 2 must be a probability in [0, 1]"
+        );
+        let ScenarioError::Impairment(i) = e else {
+            panic!("not an impairment error")
+        };
+        assert_eq!(i.key(), "network.down.loss");
     }
 }

@@ -449,8 +449,11 @@ impl Scenario {
             return Err(setting(
                 "controller.playout_delay",
                 format!(
-                    "{} s must be shorter than the plant's watchdog ({} s, --watchdog) with the {} middleware",
-                    c.playout_delay, p.watchdog, c.middleware
+                    "{} s must be shorter than the plant's watchdog ({} s, {}) with the {} middleware",
+                    c.playout_delay,
+                    p.watchdog,
+                    flag_of("plant.watchdog").unwrap_or("--?"),
+                    c.middleware
                 ),
             ));
         }
@@ -503,7 +506,7 @@ impl Scenario {
             return Err(setting("network.queue", "must be at least 1"));
         }
         for (dir, d) in [(Dir::Up, &n.up), (Dir::Down, &n.down)] {
-            d.validate_in(dir).map_err(ScenarioError::Impairment)?;
+            d.validate_in(dir)?;
         }
         Ok(())
     }

@@ -74,9 +74,8 @@ impl NetworkConfig {
     }
 }
 
-fn text(what: &str, name: &str, bytes: Vec<u8>) -> Result<String, ScenarioError> {
-    String::from_utf8(bytes)
-        .map_err(|_| ScenarioError::file(format!("{what} {name}"), "not UTF-8 text"))
+fn text(key: &'static str, name: &str, bytes: Vec<u8>) -> Result<String, ScenarioError> {
+    String::from_utf8(bytes).map_err(|_| ScenarioError::file(key, name, "not UTF-8 text"))
 }
 
 impl Resolved {
@@ -101,23 +100,18 @@ impl Resolved {
             RobotSource::Named(_) => match scenario.robot.file() {
                 None => UgvParams::ana2(),
                 Some(f) => {
-                    let what = format!("--robot {f}");
-                    let t = text(
-                        "--robot",
-                        f,
-                        read(f).map_err(|e| ScenarioError::file(&what, e))?,
-                    )?;
-                    UgvParams::from_toml_str(&t).map_err(|e| ScenarioError::file(&what, e))?
+                    let bad = |e| ScenarioError::file("robot", f, e);
+                    let t = text("robot", f, read(f).map_err(|e| bad(e.to_string()))?)?;
+                    UgvParams::from_toml_str(&t).map_err(|e| bad(e.to_string()))?
                 }
             },
         };
         let key = match &scenario.key_file {
             None => None,
             Some(f) => {
-                let what = format!("--key-file {f}");
-                let bytes = read(f).map_err(|e| ScenarioError::file(&what, e))?;
-                let key =
-                    Key::from_file_bytes(&bytes).map_err(|e| ScenarioError::file(&what, e))?;
+                let bytes = read(f).map_err(|e| ScenarioError::file("key_file", f, e))?;
+                let key = Key::from_file_bytes(&bytes)
+                    .map_err(|e| ScenarioError::file("key_file", f, e))?;
                 Some(Arc::new(key))
             }
         };
@@ -228,9 +222,9 @@ fn read_rtt_text(
         None => Ok(None),
         Some(f) => {
             let bytes = read(f).map_err(|e| {
-                ScenarioError::file(format!("--rtt {spec}"), format!("cannot read {f}: {e}"))
+                ScenarioError::file("network.rtt", spec, format!("cannot read {f}: {e}"))
             })?;
-            Ok(Some(text("--rtt", f, bytes)?))
+            Ok(Some(text("network.rtt", f, bytes)?))
         }
     }
 }
@@ -271,22 +265,23 @@ pub fn load_path(spec: &str, read: &mut ReadFile<'_>) -> Result<Path, ScenarioEr
         return Ok(p);
     }
     if spec.starts_with("builtin:") {
-        return Path::builtin(name).map_err(|e| ScenarioError::file("--path", e));
+        return Path::builtin(name).map_err(|e| ScenarioError::unnamed_file("path", e));
     }
     let file = spec.strip_prefix("file:").unwrap_or(spec);
     let bytes = read(file).map_err(|e| {
         ScenarioError::file(
-            format!("--path {file}"),
+            "path",
+            file,
             format!(
                 "not a builtin path ({}) and unreadable: {e}",
                 crate::path::builtin_names().join(", ")
             ),
         )
     })?;
-    let t = text("--path", file, bytes)?;
+    let t = text("path", file, bytes)?;
     let stem = std::path::Path::new(file)
         .file_stem()
         .and_then(|s| s.to_str())
         .unwrap_or(file);
-    Path::parse(stem, &t).map_err(|e| ScenarioError::file(format!("--path {file}"), e))
+    Path::parse(stem, &t).map_err(|e| ScenarioError::file("path", file, e))
 }
