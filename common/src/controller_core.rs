@@ -97,7 +97,7 @@ pub struct ControllerConfig {
 }
 
 /// Counters kept by the controller core.
-#[derive(Debug, Clone, Default, serde::Serialize)]
+#[derive(Debug, Clone, Default, serde::Serialize, serde::Deserialize)]
 pub struct ControllerCounters {
     pub received: u64,
     pub replies: u64,

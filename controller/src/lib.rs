@@ -42,7 +42,7 @@ use std::time::{Duration, Instant};
 pub const TIMING_KEPT: usize = 20_000;
 
 /// What the controller reports when it stops.
-#[derive(Debug, Clone, serde::Serialize)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct ControllerReport {
     pub counters: ControllerCounters,
     pub sessions_at_end: usize,

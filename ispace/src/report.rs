@@ -3,8 +3,14 @@
 
 use crate::run::RunOptions;
 use anyhow::Context;
+use common::controller_core::ControllerCounters;
+use common::plant_core::PlantSummary;
+use common::rtt::NetworkDrops;
 use common::scenario::{Resolved, Scenario};
-use serde::Serialize;
+use controller::ControllerReport;
+use netem_proxy::report::ProxyReport;
+use plant::report::ProcessFigures;
+use serde::{Deserialize, Serialize};
 use serde_json::Value;
 use std::fmt::Write as _;
 use std::path::Path as FsPath;
@@ -18,16 +24,16 @@ pub struct RunReport {
     pub mode: &'static str,
     /// The plant's summary (`plant --summary-json`; in `sim`, the same core's).
     #[serde(flatten)]
-    pub plant: Value,
+    pub plant: PlantPart,
     pub scenario: Scenario,
     /// The controller's report (`controller --report-json`; in `sim`, the core's counters).
-    pub controller: Value,
+    pub controller: ControllerPart,
     /// The proxy's report (`run` only; null when no proxy ran).
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub proxy: Option<Value>,
+    pub proxy: Option<ProxyPart>,
     /// The simulated network's drops and counts (`sim` with impairments only).
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub network: Option<Value>,
+    pub network: Option<NetworkPart>,
     /// `run`: the user interrupted the run.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub interrupted: Option<bool>,
@@ -48,17 +54,90 @@ pub struct RunReport {
     pub out_dir: String,
 }
 
-impl RunReport {
-    /// A report of `mode` around the plant's summary `plant` (a `scenario` key in it, the
-    /// plant's own copy, gives way to `scenario`).
-    pub fn new(mode: &'static str, mut plant: Value, scenario: Scenario, out: &FsPath) -> Self {
-        if let Value::Object(m) = &mut plant {
-            m.remove("scenario");
+/// The plant's part of [`RunReport`]: its core's summary and, in `run`, what the plant
+/// process measured (`plant --summary-json`, [`plant::report::SummaryFile`]).
+#[derive(Debug, Clone, Serialize)]
+pub struct PlantPart {
+    #[serde(flatten)]
+    pub summary: PlantSummary,
+    #[serde(flatten)]
+    pub process: Option<ProcessFigures>,
+}
+
+impl PlantPart {
+    /// `sim`: the core's summary alone.
+    pub fn of_core(summary: PlantSummary) -> Self {
+        Self {
+            summary,
+            process: None,
         }
+    }
+
+    /// `run`: the plant process's `--summary-json` (its scenario gives way to the run's).
+    pub fn of_file(file: plant::report::SummaryFile) -> Self {
+        Self {
+            summary: file.summary,
+            process: Some(file.process),
+        }
+    }
+}
+
+/// A child process's report file: its report and the scenario it ran, as it understood
+/// it (kept as the child wrote it: `ispace run`'s tests check the three agree).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct ChildReport<T> {
+    #[serde(flatten)]
+    pub report: T,
+    pub scenario: Value,
+}
+
+/// The controller's part of [`RunReport`].
+#[derive(Debug, Clone, Serialize)]
+#[serde(untagged)]
+pub enum ControllerPart {
+    /// `sim`: the core's counters.
+    Core(ControllerCounters),
+    /// `run`: `controller --report-json`.
+    Process(Box<ChildReport<ControllerReport>>),
+    /// `run`: no report read back (null).
+    Missing,
+}
+
+/// The proxy's part of [`RunReport`] (`run` only).
+#[derive(Debug, Clone, Serialize)]
+#[serde(untagged)]
+pub enum ProxyPart {
+    /// `netem-proxy --report-json`.
+    Process(Box<ChildReport<ProxyReport>>),
+    /// No proxy ran, or no report read back (null).
+    Missing,
+}
+
+/// The simulated network's part of [`RunReport`] (`sim`), keyed as netem-proxy's report
+/// keys its directions.
+#[derive(Debug, Clone, Serialize)]
+pub struct NetworkPart {
+    pub up: NetworkDir,
+    pub down: NetworkDir,
+}
+
+/// One direction of [`NetworkPart`]: what it dropped, by reason, and what it duplicated,
+/// corrupted and held back by FIFO order.
+#[derive(Debug, Clone, Serialize)]
+pub struct NetworkDir {
+    pub dropped: NetworkDrops,
+    pub duplicated: u64,
+    pub corrupted: u64,
+    pub fifo_held: u64,
+}
+
+impl RunReport {
+    /// A report of `mode` around the plant's part `plant`.
+    pub fn new(mode: &'static str, plant: PlantPart, scenario: Scenario, out: &FsPath) -> Self {
         Self {
             mode,
             plant,
-            controller: Value::Null,
+            controller: ControllerPart::Missing,
             proxy: None,
             network: None,
             interrupted: None,

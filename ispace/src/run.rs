@@ -1,12 +1,11 @@
 //! `ispace run`: orchestrate the three processes and report the result.
 
 use crate::progress::Progress;
-use crate::report::RunReport;
+use crate::report::{ControllerPart, PlantPart, ProxyPart, RunReport};
 use crate::spawn::{self, ChildConfigError, Proc};
 use anyhow::{bail, Context};
 use clap::Args;
 use common::scenario::{Resolved, Scenario};
-use serde_json::Value;
 use shell::cli::ScenarioArgs;
 use shell::exit::config_err;
 use std::path::{Path as FsPath, PathBuf};
@@ -288,20 +287,28 @@ async fn orchestrate(args: &RunOptions, resolved: &Resolved, out: &FsPath) -> an
     let report = RunReport {
         interrupted: Some(interrupted),
         recording: Some(recording),
-        controller: read_json(&controller_json).unwrap_or(Value::Null),
-        proxy: Some(if proxy.is_some() {
-            read_json(&proxy_json).unwrap_or(Value::Null)
-        } else {
-            Value::Null
+        controller: match read_report(&controller_json) {
+            Ok(r) => ControllerPart::Process(Box::new(r)),
+            Err(_) => ControllerPart::Missing,
+        },
+        proxy: Some(match proxy.is_some().then(|| read_report(&proxy_json)) {
+            Some(Ok(r)) => ProxyPart::Process(Box::new(r)),
+            _ => ProxyPart::Missing,
         }),
         // The plant computed the same weights (`common::baseline`): their source, here.
         weights: common::baseline::weights(resolved).source.describe(),
-        ..RunReport::new("run", read_json(&plant_json)?, scenario.clone(), out)
+        ..RunReport::new(
+            "run",
+            PlantPart::of_file(read_report(&plant_json)?),
+            scenario.clone(),
+            out,
+        )
     };
     crate::report::finish(args, resolved, out, report, None)
 }
 
-fn read_json(p: &FsPath) -> anyhow::Result<Value> {
+/// A child's report file, typed.
+fn read_report<T: serde::de::DeserializeOwned>(p: &FsPath) -> anyhow::Result<T> {
     let text = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
     serde_json::from_str(&text).with_context(|| format!("parsing {}", p.display()))
 }

@@ -4,7 +4,7 @@
 //! `common::rtt::RttPairing`, its impairments, from the scenario's network settings as
 //! netem-proxy takes them) driven by `common::sim::run_loop_net`. Deterministic for a seed.
 
-use crate::report::RunReport;
+use crate::report::{ControllerPart, NetworkDir, NetworkPart, PlantPart, RunReport};
 use crate::run::{Output, RunOptions};
 use anyhow::Context;
 use common::controller_core::{ControllerCore, ControllerCounters};
@@ -15,7 +15,6 @@ use common::rtt::{Dir, ImpairCounts, NetworkDrops, RttPairing};
 use common::scenario::{Resolved, Weights};
 use recording::observe::SimRecorder;
 use recording::TimeBase;
-use serde_json::json;
 use shell::exit::config_err;
 use std::io::Write;
 
@@ -166,15 +165,19 @@ pub fn main(args: RunOptions) -> anyhow::Result<()> {
     // impairments, or a law that lost datagrams (`law_loss`).
     let lost = net_drops.iter().any(|d| d.total() > 0);
     let network = (!n.up.is_none() || !n.down.is_none() || lost).then(|| {
-        let dir = |i: usize| {
-            let c: ImpairCounts = net_counts[i];
-            json!({"dropped": net_drops[i], "duplicated": c.duplicated,
-                   "corrupted": c.corrupted, "fifo_held": c.fifo_held})
+        let dir = |i: usize| NetworkDir {
+            dropped: net_drops[i].clone(),
+            duplicated: net_counts[i].duplicated,
+            corrupted: net_counts[i].corrupted,
+            fifo_held: net_counts[i].fifo_held,
         };
-        json!({"up": dir(0), "down": dir(1)})
+        NetworkPart {
+            up: dir(0),
+            down: dir(1),
+        }
     });
     let report = RunReport {
-        controller: serde_json::to_value(&controller)?,
+        controller: ControllerPart::Core(controller),
         network,
         wall_s: Some(wall_s),
         speedup: Some(summary.j2 / wall_s.max(1e-9)),
@@ -182,7 +185,7 @@ pub fn main(args: RunOptions) -> anyhow::Result<()> {
         weights: weights.source.describe(),
         ..RunReport::new(
             "sim",
-            serde_json::to_value(&summary)?,
+            PlantPart::of_core(summary),
             resolved.scenario.clone(),
             &out,
         )

@@ -25,7 +25,7 @@ pub struct Finished {
 }
 
 /// The proxy's report.
-#[derive(Debug, Clone, Default, Serialize)]
+#[derive(Debug, Clone, Default, Serialize, serde::Deserialize)]
 pub struct ProxyReport {
     /// RTT model label (`builtin:ispace`, `const:0.2369+0.35s`, ...).
     pub rtt_model: String,
@@ -34,12 +34,14 @@ pub struct ProxyReport {
     /// Split policy label.
     pub split: String,
     /// Constant added to every RTT (s).
+    #[serde(deserialize_with = "common::stats::nan_if_null")]
     pub extra_delay_s: f64,
     /// Listening address.
     pub listen: String,
     /// Upstream address.
     pub upstream: String,
     /// Wall time the proxy ran (s).
+    #[serde(deserialize_with = "common::stats::nan_if_null")]
     pub duration_s: f64,
     /// Client -> upstream.
     pub up: DirCounts,

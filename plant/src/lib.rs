@@ -14,6 +14,7 @@
 pub mod fault;
 pub mod fleet;
 pub mod record;
+pub mod report;
 pub mod ros2_robot;
 pub mod stamped;
 pub mod timer;
@@ -58,23 +59,31 @@ const MAX_TIMING_SAMPLES: usize = 1 << 20;
 pub const RTT_LOG_MAX: usize = 1 << 16;
 
 /// What the run achieved in real time (seconds).
-#[derive(Debug, Clone, Default, serde::Serialize)]
+#[derive(Debug, Clone, Default, serde::Serialize, serde::Deserialize)]
 pub struct PlantTiming {
     pub timer: String,
     pub ticks: u64,
     /// Actual minus scheduled instant of each sampling tick.
+    #[serde(deserialize_with = "common::stats::nan_if_null")]
     pub tick_late_p50_s: f64,
+    #[serde(deserialize_with = "common::stats::nan_if_null")]
     pub tick_late_p99_s: f64,
+    #[serde(deserialize_with = "common::stats::nan_if_null")]
     pub tick_late_max_s: f64,
     /// Commands applied that carried a kernel arrival timestamp.
     pub cmd_stamped: u64,
     /// From the kernel's arrival timestamp to the command taking effect.
+    #[serde(deserialize_with = "common::stats::nan_if_null")]
     pub cmd_latency_p50_s: f64,
+    #[serde(deserialize_with = "common::stats::nan_if_null")]
     pub cmd_latency_p99_s: f64,
+    #[serde(deserialize_with = "common::stats::nan_if_null")]
     pub cmd_latency_max_s: f64,
     /// From a sample's instant (the clock reading its pose and RTT start from) to its
     /// sensor packet handed to the kernel: the plant's own share of every RTT.
+    #[serde(deserialize_with = "common::stats::nan_if_null")]
     pub sample_to_send_p50_s: f64,
+    #[serde(deserialize_with = "common::stats::nan_if_null")]
     pub sample_to_send_p99_s: f64,
     /// Raw tick lateness samples, for the caller's own statistics (not serialised).
     #[serde(skip)]

@@ -368,19 +368,19 @@ fn report(
         "sampling precision"
     );
     if let Some(p) = &cli.summary_json {
-        // The core's summary plus the real-time figures (tick_late_*, cmd_latency_*, cpu).
-        if let (serde_json::Value::Object(m), serde_json::Value::Object(t)) =
-            (&mut v, serde_json::to_value(timing)?)
-        {
-            m.extend(t);
-            m.insert("cpu_s".into(), plant::process_cpu_s().into());
-            m.insert("wall_s".into(), wall.elapsed().as_secs_f64().into());
-            if let Some(b) = &bridge {
-                m.insert("ros2".into(), serde_json::to_value(b)?);
-            }
-            // The scenario this plant ran, as it understood it.
-            m.insert("scenario".into(), serde_json::to_value(&resolved.scenario)?);
-        }
+        // The core's summary, its outcome, the real-time figures and the scenario.
+        let file = plant::report::SummaryFile {
+            summary,
+            process: plant::report::ProcessFigures {
+                timing: timing.clone(),
+                cpu_s: plant::process_cpu_s(),
+                wall_s: wall.elapsed().as_secs_f64(),
+                ros2: bridge,
+            },
+            scenario: resolved.scenario.clone(),
+        };
+        let mut v = serde_json::to_value(&file)?;
+        outcome.insert_into(&mut v);
         let text = serde_json::to_string_pretty(&v)?;
         shell::out::write(p, text).with_context(|| format!("writing {}", p.display()))?;
     }

@@ -89,7 +89,7 @@ impl Latest {
 const DELIVERY_KEPT: usize = 180_000;
 
 /// What the bridge saw and did (`plant --summary-json`, key `ros2`).
-#[derive(Debug, Clone, Default, Serialize)]
+#[derive(Debug, Clone, Default, Serialize, serde::Deserialize)]
 pub struct BridgeCounters {
     /// Odometry messages taken in.
     pub odometry_received: u64,
@@ -100,7 +100,9 @@ pub struct BridgeCounters {
     pub publish_errors: u64,
     /// From an odometry message's publication (its writer's time stamp) to the bridge
     /// holding it (s): DDS's share of a reading's age, on one host comparable clocks.
+    #[serde(deserialize_with = "common::stats::nan_if_null")]
     pub odom_delivery_p50_s: f64,
+    #[serde(deserialize_with = "common::stats::nan_if_null")]
     pub odom_delivery_p99_s: f64,
 }
 

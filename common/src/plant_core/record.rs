@@ -115,14 +115,19 @@ pub(super) const NON_MALFORMED: &[&str] = &[
 ];
 
 /// The plant's run summary (`plant --summary-json`). Seconds and metres.
-#[derive(Debug, Clone, serde::Serialize)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct PlantSummary {
     pub reached_goal: bool,
     pub finish: Option<String>,
+    #[serde(deserialize_with = "crate::stats::nan_if_null")]
     pub j1: f64,
+    #[serde(deserialize_with = "crate::stats::nan_if_null")]
     pub j2: f64,
+    #[serde(deserialize_with = "crate::stats::nan_if_null")]
     pub j: f64,
+    #[serde(deserialize_with = "crate::stats::nan_if_null")]
     pub w1: f64,
+    #[serde(deserialize_with = "crate::stats::nan_if_null")]
     pub w2: f64,
     pub samples: u64,
     pub commands_applied: u64,
@@ -141,22 +146,31 @@ pub struct PlantSummary {
     /// `ground_truth` (a simulation) or `odometry` (a real robot has no ground truth).
     pub pose_source: String,
     pub rtt_count: u64,
+    #[serde(deserialize_with = "crate::stats::nan_if_null")]
     pub rtt_mean_s: f64,
+    #[serde(deserialize_with = "crate::stats::nan_if_null")]
     pub rtt_std_s: f64,
+    #[serde(deserialize_with = "crate::stats::nan_if_null")]
     pub rtt_p50_s: f64,
+    #[serde(deserialize_with = "crate::stats::nan_if_null")]
     pub rtt_p99_s: f64,
+    #[serde(deserialize_with = "crate::stats::nan_if_null")]
     pub rtt_min_s: f64,
+    #[serde(deserialize_with = "crate::stats::nan_if_null")]
     pub rtt_max_s: f64,
     pub dropped_malformed: u64,
     pub dropped_stale: u64,
     pub drops: DropCounters,
     pub path: String,
+    #[serde(deserialize_with = "crate::stats::nan_if_null")]
     pub path_length_m: f64,
+    #[serde(deserialize_with = "crate::stats::nan_if_null")]
     pub period_s: f64,
     /// The robot's pose at the end (after the coast).
     pub final_pose: Pose,
     /// Distance the robot coasted from the end of the run to rest (m); 0 for a robot that
     /// cannot coast ahead of the clock ([`super::Robot::coast_to`]).
+    #[serde(deserialize_with = "crate::stats::nan_if_null")]
     pub coast_m: f64,
     /// Labels given by the caller (the plant cannot know them).
     pub middleware: String,

@@ -4,14 +4,14 @@
 //! [`ProxyCoreReport`], what [`super::ProxyCore::finish`] returns (netem-proxy's
 //! `ProxyReport` adds what only the I/O layer knows).
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::reservoir::Reservoir;
 use crate::rtt::{AppliedDelay, Dir, DirImpairments, DropReason, ImpairCounts, NetworkDrops};
 use crate::stats::Summary;
 
 /// Counters of one direction.
-#[derive(Debug, Clone, Default, Serialize)]
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
 pub struct DirCounts {
     /// Datagrams read from the socket (handed to the core).
     pub received: u64,
@@ -42,7 +42,7 @@ impl DirCounts {
 }
 
 /// Summaries of the delays applied.
-#[derive(Debug, Clone, Default, Serialize)]
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
 pub struct DelayStats {
     /// Delays given to uplink datagrams.
     pub up: Summary,
