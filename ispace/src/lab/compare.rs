@@ -5,9 +5,12 @@
 //! dissertation's Chapter V values. Every row is the mean over `--seeds` seeds of
 //! the delay model; the figures and trajectory CSVs are of the first seed.
 
-use super::{fig, pool, resolve, scenario, write, write_scenario, Common};
+use super::{fig, patched, pool, resolve, write, write_scenario, Common};
 use crate::sim::simulate;
+use common::gsm::{FpSource, GainTable};
 use common::plant_core::{PlantSummary, TrajectoryRow};
+use common::rtt::RttSpec;
+use common::scenario::{MiddlewareKind, Scenario, TrackerName};
 use std::fmt::Write as _;
 
 #[derive(clap::Args, Debug, Clone)]
@@ -30,7 +33,9 @@ pub struct Args {
 pub struct Row {
     pub set: &'static str,
     pub label: &'static str,
-    pub args: &'static [&'static str],
+    /// The row's settings, applied onto the default scenario (the user's `--sim-args`
+    /// override them).
+    pub apply: fn(&mut Scenario),
     pub published: Option<[f64; 3]>,
 }
 
@@ -42,135 +47,166 @@ pub const ROWS: &[Row] = &[
     Row {
         set: "A",
         label: "no delay, no GSM",
-        args: &["--rtt", "none", "--middleware", "none"],
+        apply: |s| {
+            s.network.rtt = RttSpec::None;
+            s.controller.middleware = MiddlewareKind::NONE;
+        },
         published: Some([0.0564, 18.3654, 1.00]),
     },
     Row {
         set: "A",
         label: "iSpace delay, no GSM",
-        args: &["--middleware", "none"],
+        apply: |s| {
+            s.controller.middleware = MiddlewareKind::NONE;
+        },
         published: Some([0.6022, 28.7812, 6.12]),
     },
     Row {
         set: "A",
         label: "iSpace delay, GSM (2-D table)",
-        args: &["--middleware", "gsm"],
+        apply: |s| {
+            s.controller.middleware = MiddlewareKind::GSM;
+        },
         published: Some([0.0746, 21.1533, 1.24]),
     },
     Row {
         set: "A",
         label: "iSpace delay, GSM + model FP",
-        args: &["--middleware", "gsm", "--fp-source", "model"],
+        apply: |s| {
+            s.controller.middleware = MiddlewareKind::GSM;
+            s.controller.fp_source = FpSource::Model;
+        },
         published: None,
     },
     Row {
         set: "A",
         label: "iSpace delay, GSM + look-ahead GS",
-        args: &["--middleware", "gsm", "--gs-look-ahead"],
+        apply: |s| {
+            s.controller.middleware = MiddlewareKind::GSM;
+            s.controller.gs_look_ahead = true;
+        },
         published: None,
     },
     Row {
         set: "A",
         label: "iSpace delay, gsm+ (model FP + look-ahead GS)",
-        args: &["--middleware", "gsm+"],
+        apply: |s| {
+            s.controller.middleware = MiddlewareKind::GSM_PLUS;
+        },
         published: None,
     },
     Row {
         set: "A",
         label: "iSpace delay, GSM, Vector Pursuit tracker",
-        args: &["--middleware", "gsm", "--tracker", "vp"],
+        apply: |s| {
+            s.controller.middleware = MiddlewareKind::GSM;
+            s.controller.tracker.kind = TrackerName::Vp;
+        },
         published: None,
     },
     Row {
         set: "A+0.35",
         label: "delay + 0.35 s, no GSM",
-        args: &["--middleware", "none", "--extra-delay", "0.35"],
+        apply: |s| {
+            s.controller.middleware = MiddlewareKind::NONE;
+            s.network.extra_delay = 0.35;
+        },
         published: Some([10.4125, 141.7000, 96.16]),
     },
     Row {
         set: "A+0.35",
         label: "delay + 0.35 s, GSM",
-        args: &["--middleware", "gsm", "--extra-delay", "0.35"],
+        apply: |s| {
+            s.controller.middleware = MiddlewareKind::GSM;
+            s.network.extra_delay = 0.35;
+        },
         published: Some([0.2038, 46.6640, 3.08]),
     },
     Row {
         set: "A+0.35",
         label: "delay + 0.35 s, GSM + model FP",
-        args: &[
-            "--middleware",
-            "gsm",
-            "--fp-source",
-            "model",
-            "--extra-delay",
-            "0.35",
-        ],
+        apply: |s| {
+            s.controller.middleware = MiddlewareKind::GSM;
+            s.controller.fp_source = FpSource::Model;
+            s.network.extra_delay = 0.35;
+        },
         published: None,
     },
     Row {
         set: "A+0.35",
         label: "delay + 0.35 s, GSM + look-ahead GS",
-        args: &[
-            "--middleware",
-            "gsm",
-            "--gs-look-ahead",
-            "--extra-delay",
-            "0.35",
-        ],
+        apply: |s| {
+            s.controller.middleware = MiddlewareKind::GSM;
+            s.controller.gs_look_ahead = true;
+            s.network.extra_delay = 0.35;
+        },
         published: None,
     },
     Row {
         set: "A+0.35",
         label: "delay + 0.35 s, gsm+ (model FP + look-ahead GS)",
-        args: &["--middleware", "gsm+", "--extra-delay", "0.35"],
+        apply: |s| {
+            s.controller.middleware = MiddlewareKind::GSM_PLUS;
+            s.network.extra_delay = 0.35;
+        },
         published: None,
     },
     Row {
         set: "A+0.35",
         label: "delay + 0.35 s, GSM, Vector Pursuit tracker",
-        args: &[
-            "--middleware",
-            "gsm",
-            "--tracker",
-            "vp",
-            "--extra-delay",
-            "0.35",
-        ],
+        apply: |s| {
+            s.controller.middleware = MiddlewareKind::GSM;
+            s.controller.tracker.kind = TrackerName::Vp;
+            s.network.extra_delay = 0.35;
+        },
         published: None,
     },
     Row {
         set: "B",
         label: "GSM, 1-D table, kappa = 0.0",
-        args: &["--gain-table", "kappa=0.0"],
+        apply: |s| {
+            s.controller.gain_table = GainTable::KappaFixed(0.0);
+        },
         published: Some([0.0772, 20.1441, 1.23]),
     },
     Row {
         set: "B",
         label: "GSM, 1-D table, kappa = 1.8573",
-        args: &["--gain-table", "kappa=1.8573"],
+        apply: |s| {
+            s.controller.gain_table = GainTable::KappaFixed(1.8573);
+        },
         published: Some([0.0687, 22.0942, 1.21]),
     },
     Row {
         set: "B",
         label: "GSM, 1-D table, kappa = 11.5607",
-        args: &["--gain-table", "kappa=11.5607"],
+        apply: |s| {
+            s.controller.gain_table = GainTable::KappaFixed(11.5607);
+        },
         published: Some([0.3760, 94.2455, 5.90]),
     },
     Row {
         set: "C",
         label: "GSM, 1-D table, tau = 210.0 ms",
-        args: &["--gain-table", "tau=0.2100"],
+        apply: |s| {
+            s.controller.gain_table = GainTable::TauFixed(0.2100);
+        },
         published: Some([0.0933, 21.1110, 1.40]),
     },
     Row {
         set: "C",
         label: "GSM, 1-D table, tau = 236.9 ms",
-        args: &["--gain-table", "tau=0.2369"],
+        apply: |s| {
+            s.controller.gain_table = GainTable::TauFixed(0.2369);
+        },
         published: Some([0.0940, 22.1754, 1.44]),
     },
     Row {
         set: "C",
         label: "GSM, 1-D table, tau = 281.0 ms",
-        args: &["--gain-table", "tau=0.2810"],
+        apply: |s| {
+            s.controller.gain_table = GainTable::TauFixed(0.2810);
+        },
         published: Some([0.0804, 23.9761, 1.36]),
     },
 ];
@@ -216,17 +252,17 @@ pub fn main(args: Args) -> anyhow::Result<()> {
         .collect();
     let seeds = args.seeds.max(1);
     // Every row is a patch of the default scenario: validate each before starting.
-    let patch = |row: usize, seed: u64| -> Vec<String> {
-        let mut a: Vec<String> = ROWS[row].args.iter().map(|s| s.to_string()).collect();
-        a.extend(extra.iter().cloned());
+    let user = super::flags(&extra)?;
+    let patch = |row: usize, seed: u64| -> anyhow::Result<Scenario> {
+        let mut s = patched(&user, ROWS[row].apply)?;
         if let Some(l) = args.loop_mode {
-            a.extend(["--loop".into(), l.to_string()]);
+            s.plant.loop_mode = l;
         }
-        a.extend(["--seed".into(), seed.to_string()]);
-        a
+        s.seed = seed;
+        Ok(s)
     };
     for row in 0..ROWS.len() {
-        resolve(scenario(&patch(row, args.common.seed))?)?;
+        resolve(patch(row, args.common.seed)?)?;
     }
     let jobs: Vec<Job> = (0..ROWS.len())
         .flat_map(|row| {
@@ -244,7 +280,7 @@ pub fn main(args: Args) -> anyhow::Result<()> {
         args.common.threads(),
         args.common.quiet,
         |job| {
-            let ra = resolve(scenario(&patch(job.row, job.seed))?)?;
+            let ra = resolve(patch(job.row, job.seed)?)?;
             let keep = job.seed == first_seed;
             let mut rows = Vec::new();
             let o = simulate(&ra, &memo.weights(&ra), |r| {
@@ -260,7 +296,7 @@ pub fn main(args: Args) -> anyhow::Result<()> {
         },
     )?;
     // The figures draw the path the rows ran (the builtin one unless --sim-args changes it).
-    let path = resolve(scenario(&patch(0, first_seed))?)?.path;
+    let path = resolve(patch(0, first_seed)?)?.path;
     let mut csv = String::from(
         "set,label,seeds,j1_mean,j1_std,j2_mean,j2_std,j_mean,j_std,reached_goal_all,rtt_mean_s,j1_pub,j2_pub,j_pub,figure\n",
     );
@@ -309,7 +345,7 @@ pub fn main(args: Args) -> anyhow::Result<()> {
         let all_goal = runs.iter().all(|d| d.summary.reached_goal);
         let name = format!("run_{:02}_{}", i + 1, slug(r.label));
         // The row's scenario at its first seed: `ispace sim --scenario` replays that run.
-        write_scenario(&out, &name, &scenario(&patch(i, first_seed))?)?;
+        write_scenario(&out, &name, &patch(i, first_seed)?)?;
         if let Some(rows) = runs.iter().find_map(|d| d.rows.as_ref()) {
             let s = &runs[0].summary;
             let title = format!(
@@ -376,11 +412,82 @@ pub fn main(args: Args) -> anyhow::Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::lab::scenario;
+    use shell::cli::ScenarioArgs;
+
+    /// Each row's flags of `ispace sim`, as the table's docs give them.
+    const FLAGS: &[&[&str]] = &[
+        &["--rtt", "none", "--middleware", "none"],
+        &["--middleware", "none"],
+        &["--middleware", "gsm"],
+        &["--middleware", "gsm", "--fp-source", "model"],
+        &["--middleware", "gsm", "--gs-look-ahead"],
+        &["--middleware", "gsm+"],
+        &["--middleware", "gsm", "--tracker", "vp"],
+        &["--middleware", "none", "--extra-delay", "0.35"],
+        &["--middleware", "gsm", "--extra-delay", "0.35"],
+        &[
+            "--middleware",
+            "gsm",
+            "--fp-source",
+            "model",
+            "--extra-delay",
+            "0.35",
+        ],
+        &[
+            "--middleware",
+            "gsm",
+            "--gs-look-ahead",
+            "--extra-delay",
+            "0.35",
+        ],
+        &["--middleware", "gsm+", "--extra-delay", "0.35"],
+        &[
+            "--middleware",
+            "gsm",
+            "--tracker",
+            "vp",
+            "--extra-delay",
+            "0.35",
+        ],
+        &["--gain-table", "kappa=0.0"],
+        &["--gain-table", "kappa=1.8573"],
+        &["--gain-table", "kappa=11.5607"],
+        &["--gain-table", "tau=0.2100"],
+        &["--gain-table", "tau=0.2369"],
+        &["--gain-table", "tau=0.2810"],
+    ];
+
+    #[test]
+    fn each_row_is_the_scenario_its_flags_give() {
+        assert_eq!(FLAGS.len(), ROWS.len());
+        let none = super::super::flags(&[]).unwrap();
+        for (row, flags) in ROWS.iter().zip(FLAGS) {
+            let argv: Vec<String> = flags.iter().map(|s| s.to_string()).collect();
+            let want = scenario(&argv).unwrap().to_toml();
+            assert_eq!(
+                patched(&none, row.apply).unwrap().to_toml(),
+                want,
+                "{}",
+                row.label
+            );
+        }
+    }
+
+    #[test]
+    fn the_users_flags_override_the_rows() {
+        let user = super::super::flags(&["--middleware".into(), "fp".into()]).unwrap();
+        let s = patched(&user, ROWS[2].apply).unwrap();
+        assert_eq!(s.controller.middleware, MiddlewareKind::FP);
+    }
 
     #[test]
     fn the_baseline_row_is_the_run_the_weights_are_normalised_on() {
         let r = &ROWS[BASELINE];
-        assert_eq!(r.args, ["--rtt", "none", "--middleware", "none"]);
+        assert_eq!(FLAGS[BASELINE], ["--rtt", "none", "--middleware", "none"]);
+        let s = patched(&ScenarioArgs::default(), r.apply).unwrap();
+        assert_eq!(s.network.rtt, RttSpec::None);
+        assert_eq!(s.controller.middleware, MiddlewareKind::NONE);
         assert_eq!(r.published.map(|p| p[2]), Some(1.00));
     }
 }

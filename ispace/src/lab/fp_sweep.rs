@@ -4,10 +4,11 @@
 //! FP as in the dissertation unless `--fp-source` says otherwise); `T_UGV` (50 % step rise,
 //! `common::ugv::response_time`) over M and K_m; and J1, J2 over (T_UGV, tau) as contours.
 
-use super::{parse_list, pool, resolve, scenario, write, Common};
+use super::{parse_list, patched, pool, resolve, write, Common};
 use crate::plot::{heatmap, Grid};
 use common::baseline::WeightsMemo;
 use common::ugv::{response_time, UgvParams};
+use shell::cli::ScenarioArgs;
 use std::fmt::Write as _;
 
 #[derive(clap::Args, Debug, Clone)]
@@ -59,31 +60,26 @@ struct Job {
 /// The scenario of one run of the sweep: in the stop-and-wait loop, the one command per
 /// delay that Chapter IV's FP analysis assumes.
 fn job_scenario(job: &Job, fp_source: &str) -> anyhow::Result<common::scenario::Scenario> {
-    let args: Vec<String> = [
-        "--loop",
-        "stop-and-wait",
-        "--path",
-        "turn90",
-        "--alpha",
-        "0.156",
-        "--rtt",
-        &format!("const:{}", job.tau),
-        "--middleware",
-        if job.fp { "fp" } else { "none" },
-        "--fp-source",
-        fp_source,
-        "--max-time",
-        "300",
-    ]
-    .iter()
-    .map(|s| s.to_string())
-    .collect();
+    use common::scenario::{LoopMode, MiddlewareKind, RobotSource};
+    let fp_source: common::gsm::FpSource = fp_source
+        .parse()
+        .map_err(|e| shell::exit::config_err(format!("--fp-source {fp_source}"), e))?;
     let robot = UgvParams::ana2()
         .with_mass(job.m)
         .with_motor_constant(job.km);
-    let mut s = scenario(&args)?;
-    s.robot = common::scenario::RobotSource::Params(robot);
-    Ok(s)
+    patched(&ScenarioArgs::default(), |s| {
+        s.plant.loop_mode = LoopMode::StopAndWait;
+        s.path = "turn90".into();
+        s.controller.tracker.qc.alpha = 0.156;
+        s.network.rtt = common::rtt::RttSpec::Const(job.tau);
+        s.controller.middleware = match job.fp {
+            true => MiddlewareKind::FP,
+            false => MiddlewareKind::NONE,
+        };
+        s.controller.fp_source = fp_source;
+        s.plant.max_time = 300.0;
+        s.robot = RobotSource::Params(robot);
+    })
 }
 
 impl Job {
@@ -370,4 +366,45 @@ pub fn response_main(a: RtArgs) -> anyhow::Result<()> {
     super::print(&md)?;
     super::print(&format!("output: {}\n", out.display()))?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_sweep_run_is_the_scenario_its_flags_give() {
+        let job = Job {
+            m: 3.5,
+            km: 0.02,
+            tau: 0.25,
+            fp: true,
+        };
+        let got = job_scenario(&job, "model").unwrap();
+        let flags: Vec<String> = [
+            "--loop",
+            "stop-and-wait",
+            "--path",
+            "turn90",
+            "--alpha",
+            "0.156",
+            "--rtt",
+            "const:0.25",
+            "--middleware",
+            "fp",
+            "--fp-source",
+            "model",
+            "--max-time",
+            "300",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        let mut want = super::super::scenario(&flags).unwrap();
+        want.robot = common::scenario::RobotSource::Params(
+            UgvParams::ana2().with_mass(3.5).with_motor_constant(0.02),
+        );
+        assert_eq!(got.to_toml(), want.to_toml());
+        assert!(job_scenario(&job, "bogus").is_err());
+    }
 }

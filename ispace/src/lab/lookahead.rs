@@ -1,14 +1,16 @@
 //! The look-ahead validation sweep `ispace lab tune` runs for PP and for QC: full-robot
 //! runs on the `halfcircle` path with no delay, each look-ahead once without camera noise
 //! and over [`SEEDS`] noisy seeds, and the cost-curve figure with the tuned value marked.
-//! The runs are `ispace sim` runs ([`crate::sim::simulate`]) of a scenario patch; the
-//! tracker's flags come from the caller.
+//! The runs are `ispace sim` runs ([`crate::sim::simulate`]) of a scenario built as a
+//! value; the tracker's settings come from the caller.
 
-use super::{pool, resolve, scenario};
+use super::{patched, pool, resolve};
 use crate::plot::{Figure, Panel, Series};
 use common::baseline::WeightsMemo;
-use common::scenario::Scenario;
+use common::rtt::RttSpec;
+use common::scenario::{MiddlewareKind, Scenario};
 use serde::Serialize;
+use shell::cli::ScenarioArgs;
 
 /// Camera-noise seeds averaged per look-ahead.
 pub const SEEDS: u64 = 3;
@@ -23,32 +25,26 @@ pub struct Point {
     pub reached_all: bool,
 }
 
-/// `ispace sim` options of one halfcircle run with no delay and no middleware: `tracker`
-/// (the tracker's flags), sampling `period`, `seed`, camera noise on or off.
-pub fn halfcircle_args(
-    tracker: &[String],
+/// The scenario of one halfcircle run with no delay and no middleware: `tracker` (the
+/// tracker's settings), sampling `period`, `seed`, camera noise on or off.
+pub fn halfcircle(
+    tracker: impl FnOnce(&mut Scenario),
     period: f64,
     seed: u64,
     noise: bool,
 ) -> anyhow::Result<Scenario> {
-    let mut argv: Vec<String> = ["--path", "halfcircle"]
-        .iter()
-        .map(|s| s.to_string())
-        .chain(tracker.iter().cloned())
-        .collect();
-    for (flag, v) in [
-        ("--period", period.to_string()),
-        ("--rtt", "none".into()),
-        ("--middleware", "none".into()),
-        ("--seed", seed.to_string()),
-        ("--max-time", "200".into()),
-    ] {
-        argv.extend([flag.to_string(), v]);
-    }
-    if noise {
-        argv.push("--noise".into());
-    }
-    scenario(&argv)
+    patched(&ScenarioArgs::default(), |s| {
+        s.path = "halfcircle".into();
+        tracker(s);
+        s.plant.period = period;
+        s.network.rtt = RttSpec::None;
+        s.controller.middleware = MiddlewareKind::NONE;
+        s.seed = seed;
+        s.plant.max_time = 200.0;
+        if noise {
+            s.plant.noise = true;
+        }
+    })
 }
 
 /// One run: `(J1, reached goal)`, with the weights of its path from `memo`.
@@ -141,4 +137,84 @@ fn curves(points: &[Point]) -> (Vec<[f64; 2]>, Vec<[f64; 2]>) {
         points.iter().map(|p| [p.x, p.j1_clean]).collect(),
         points.iter().map(|p| [p.x, p.j1_noise_mean]).collect(),
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::lab::scenario;
+
+    fn flags(f: &[&str]) -> Scenario {
+        scenario(&f.iter().map(|s| s.to_string()).collect::<Vec<_>>()).unwrap()
+    }
+
+    #[test]
+    fn a_halfcircle_run_is_the_scenario_its_flags_give() {
+        let qc = crate::lab::tune_qc::scenario(
+            common::tracker::QcParams {
+                alpha: 0.156,
+                d_max: 0.61,
+                d_min: 0.05,
+                beta: 1.5,
+            },
+            true,
+            7,
+        )
+        .unwrap();
+        let want = flags(&[
+            "--path",
+            "halfcircle",
+            "--tracker",
+            "qc",
+            "--alpha",
+            "0.156",
+            "--qc-d-max",
+            "0.61",
+            "--qc-d-min",
+            "0.05",
+            "--qc-beta",
+            "1.5",
+            "--period",
+            "0.1",
+            "--rtt",
+            "none",
+            "--middleware",
+            "none",
+            "--seed",
+            "7",
+            "--max-time",
+            "200",
+            "--noise",
+        ]);
+        assert_eq!(qc.to_toml(), want.to_toml());
+        let pp = halfcircle(
+            |s| {
+                s.controller.tracker.kind = common::scenario::TrackerName::Pp;
+                s.controller.tracker.pp.d0 = 0.4;
+            },
+            0.05,
+            2,
+            false,
+        )
+        .unwrap();
+        let want = flags(&[
+            "--path",
+            "halfcircle",
+            "--tracker",
+            "pp",
+            "--pp-d0",
+            "0.4",
+            "--period",
+            "0.05",
+            "--rtt",
+            "none",
+            "--middleware",
+            "none",
+            "--seed",
+            "2",
+            "--max-time",
+            "200",
+        ]);
+        assert_eq!(pp.to_toml(), want.to_toml());
+    }
 }

@@ -99,9 +99,8 @@ struct PatchCli {
     scenario: ScenarioArgs,
 }
 
-/// A lab run: the default scenario with a patch applied, written as the flags of
-/// `ispace sim` (so the lab runs exactly what `ispace sim` with those flags runs), validated.
-pub fn scenario(patch: &[String]) -> anyhow::Result<Scenario> {
+/// Flags of `ispace sim` a user gave a study (`--sim-args`), parsed once.
+pub fn flags(patch: &[String]) -> anyhow::Result<ScenarioArgs> {
     let argv = std::iter::once("sim".to_string()).chain(patch.iter().cloned());
     let cli = PatchCli::try_parse_from(argv).map_err(|e| {
         config_err(
@@ -109,7 +108,28 @@ pub fn scenario(patch: &[String]) -> anyhow::Result<Scenario> {
             e.to_string().lines().next().unwrap_or("").to_string(),
         )
     })?;
-    cli.scenario.scenario()
+    Ok(cli.scenario)
+}
+
+/// A lab run: the default scenario with a patch applied, written as the flags of
+/// `ispace sim` (so the lab runs exactly what `ispace sim` with those flags runs), validated.
+pub fn scenario(patch: &[String]) -> anyhow::Result<Scenario> {
+    flags(patch)?.scenario()
+}
+
+/// A lab run built as a value: the scenario of `user`'s `--scenario` file (or the default
+/// one), `patch` applied to it, then every flag of `user` (so the user's flags override
+/// the study's settings, as they do a file's), validated.
+pub fn patched(user: &ScenarioArgs, patch: impl FnOnce(&mut Scenario)) -> anyhow::Result<Scenario> {
+    let base = ScenarioArgs {
+        scenario: user.scenario.clone(),
+        ..ScenarioArgs::default()
+    };
+    let mut s = base.scenario()?;
+    patch(&mut s);
+    user.apply(&mut s);
+    s.validate().map_err(|e| config_err("scenario", e))?;
+    Ok(s)
 }
 
 /// A scenario with its files read.

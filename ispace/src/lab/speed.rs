@@ -4,10 +4,13 @@
 //! simulated time in 10 ms ticks, no controller, network or cost), so the ratio shows what
 //! the loop around the physics costs.
 
-use super::{resolve, scenario, Common};
+use super::{patched, resolve, Common};
 use crate::out::outln;
+use common::rtt::RttSpec;
+use common::scenario::{MiddlewareKind, Scenario};
 use common::ugv::{Ugv, UgvParams};
 use proto::geom::{Command, Pose};
+use shell::cli::ScenarioArgs;
 use std::time::Instant;
 
 #[derive(clap::Args, Debug, Clone)]
@@ -19,6 +22,9 @@ pub struct Args {
     pub reps: usize,
 }
 
+/// A configuration: its label and its settings onto the default scenario.
+type Config = (&'static str, fn(&mut Scenario));
+
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(|a, b| a.total_cmp(b));
     v[v.len() / 2]
@@ -26,27 +32,33 @@ fn median(mut v: Vec<f64>) -> f64 {
 
 pub fn main(a: Args) -> anyhow::Result<()> {
     let reps = a.reps.clamp(1, 10_000);
-    let configs: [(&str, &[&str]); 4] = [
-        (
-            "Set A, no delay, no GSM",
-            &["--rtt", "none", "--middleware", "none"],
-        ),
-        ("Set A, iSpace delay, GSM", &["--middleware", "gsm"]),
-        ("Set A, iSpace delay, gsm+", &["--middleware", "gsm+"]),
-        (
-            "A+0.35 s, no GSM (long run)",
-            &["--middleware", "none", "--extra-delay", "0.35"],
-        ),
+    // Rows of `ispace lab compare` (Set A and A + 0.35 s).
+    let configs: [Config; 4] = [
+        ("Set A, no delay, no GSM", |s| {
+            s.network.rtt = RttSpec::None;
+            s.controller.middleware = MiddlewareKind::NONE;
+        }),
+        ("Set A, iSpace delay, GSM", |s| {
+            s.controller.middleware = MiddlewareKind::GSM;
+        }),
+        ("Set A, iSpace delay, gsm+", |s| {
+            s.controller.middleware = MiddlewareKind::GSM_PLUS;
+        }),
+        ("A+0.35 s, no GSM (long run)", |s| {
+            s.controller.middleware = MiddlewareKind::NONE;
+            s.network.extra_delay = 0.35;
+        }),
     ];
     outln!("virtual-time simulator speed, 1 thread, median of {reps} runs (release build)")?;
     outln!(
         "| configuration | simulated s | wall ms per run | simulated s per wall s | plant-model-only baseline (sim s / wall s) | loop / model cost |"
     )?;
     outln!("|---|---|---|---|---|---|")?;
-    for (label, args) in configs {
-        let mut a2: Vec<String> = args.iter().map(|s| s.to_string()).collect();
-        a2.extend(["--seed".into(), a.common.seed.to_string()]);
-        let ra = resolve(scenario(&a2)?)?;
+    for (label, config) in configs {
+        let ra = resolve(patched(&ScenarioArgs::default(), |s| {
+            config(s);
+            s.seed = a.common.seed;
+        })?)?;
         let weights = common::baseline::weights(&ra);
         let mut walls = Vec::new();
         let mut sim_s = 0.0;

@@ -304,27 +304,18 @@ fn validate_fixed(
         _ => ("PP".to_string(), "pp"),
     };
     let d0s = parse_list("--d0", &a.d0)?;
-    let vp_k = a.vp_k.to_string();
-    let tracker = |d0: f64| -> Vec<String> {
-        let (d0, speed) = (d0.to_string(), speed.to_string());
-        let (d0_opt, speed_opt) = if tracker == "vp" {
-            ("--vp-d0", "--vp-speed")
-        } else {
-            ("--pp-d0", "--pp-speed")
-        };
-        [
-            "--tracker",
-            tracker,
-            d0_opt,
-            &d0,
-            speed_opt,
-            &speed,
-            "--vp-k",
-            &vp_k,
-        ]
-        .iter()
-        .map(|s| s.to_string())
-        .collect()
+    let tracker = |d0: f64| {
+        move |s: &mut common::scenario::Scenario| {
+            let t = &mut s.controller.tracker;
+            if tracker == "vp" {
+                t.kind = common::scenario::TrackerName::Vp;
+                (t.vp.d0, t.vp.speed) = (d0, speed);
+            } else {
+                t.kind = common::scenario::TrackerName::Pp;
+                (t.pp.d0, t.pp.speed) = (d0, speed);
+            }
+            t.vp.k = a.vp_k;
+        }
     };
     let points = lookahead::sweep(
         "validate",
@@ -332,7 +323,7 @@ fn validate_fixed(
         a.common.seed,
         (a.common.threads(), a.common.quiet),
         Some(out),
-        |d0, noise, seed| lookahead::halfcircle_args(&tracker(d0), period, seed, noise),
+        |d0, noise, seed| lookahead::halfcircle(tracker(d0), period, seed, noise),
     )?;
     let mut csv = String::from("d0,j1_clean,j1_noise_mean,reached_all\n");
     for p in &points {

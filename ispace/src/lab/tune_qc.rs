@@ -10,7 +10,7 @@ use super::tune::Args;
 use super::{parse_list, write};
 use common::analysis::ae::{qc_row, DmaxBeta};
 use common::analysis::ae_lag::Lag;
-use common::scenario::Scenario;
+use common::scenario::{Scenario, TrackerName};
 use common::tracker::QcParams;
 use serde::Serialize;
 use std::fmt::Write as _;
@@ -40,17 +40,15 @@ pub fn tuned(r_path: &[f64], eps_e: f64, lag: Option<Lag>) -> Option<DmaxBeta> {
 
 /// The scenario of one full-robot run of QC with `params` on the halfcircle.
 pub fn scenario(params: QcParams, noise: bool, seed: u64) -> anyhow::Result<Scenario> {
-    let tracker: Vec<String> = [
-        ("--tracker", "qc".to_string()),
-        ("--alpha", params.alpha.to_string()),
-        ("--qc-d-max", params.d_max.to_string()),
-        ("--qc-d-min", params.d_min.to_string()),
-        ("--qc-beta", params.beta.to_string()),
-    ]
-    .into_iter()
-    .flat_map(|(f, v)| [f.to_string(), v])
-    .collect();
-    lookahead::halfcircle_args(&tracker, PERIOD, seed, noise)
+    let tracker = |s: &mut Scenario| {
+        let t = &mut s.controller.tracker;
+        t.kind = TrackerName::Qc;
+        t.qc.alpha = params.alpha;
+        t.qc.d_max = params.d_max;
+        t.qc.d_min = params.d_min;
+        t.qc.beta = params.beta;
+    };
+    lookahead::halfcircle(tracker, PERIOD, seed, noise)
 }
 
 /// QC over `d_maxes` with `beta`, `d_min` of `law` (`d_min` capped at each `d_max`), one
