@@ -1,11 +1,35 @@
-//! The progress display of `ispace run`, fed by the plant's `progress {json}` lines.
+//! Every progress bar of `ispace`, in one style ([`bar`], indicatif): the lab's job pool
+//! ([`crate::lab::pool`]) and `ispace run`'s display ([`Progress`]), fed by the plant's
+//! `progress {json}` lines.
 
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::io::{IsTerminal, Write};
 
-/// Renders progress to stderr: a redrawn line on a terminal, a line every few seconds
-/// otherwise (logs, CI).
+/// The one style of every bar: `label [####      ] done/total message`.
+pub fn style() -> ProgressStyle {
+    ProgressStyle::with_template("{prefix:14} [{bar:30}] {pos}/{len} {msg}")
+        .unwrap_or_else(|_| ProgressStyle::default_bar())
+        .progress_chars("## ")
+}
+
+/// A bar of `len` steps named `label` on stderr, hidden when `quiet` (indicatif also
+/// hides it when stderr is not a terminal).
+pub fn bar(label: &str, len: u64, quiet: bool) -> ProgressBar {
+    let target = match quiet {
+        true => ProgressDrawTarget::hidden(),
+        false => ProgressDrawTarget::stderr(),
+    };
+    let bar = ProgressBar::with_draw_target(Some(len), target)
+        .with_style(style())
+        .with_prefix(label.to_string());
+    bar.tick();
+    bar
+}
+
+/// Renders `ispace run`'s progress to stderr: a bar ([`bar`]: percent of the path, and
+/// the figures) on a terminal, a line every few seconds otherwise (logs, CI).
 pub struct Progress {
-    tty: bool,
+    bar: Option<ProgressBar>,
     last_plain: f64,
 }
 
@@ -18,7 +42,9 @@ impl Default for Progress {
 impl Progress {
     pub fn new() -> Self {
         Self {
-            tty: std::io::stderr().is_terminal(),
+            bar: std::io::stderr()
+                .is_terminal()
+                .then(|| bar("run", 100, false)),
             last_plain: f64::NEG_INFINITY,
         }
     }
@@ -42,26 +68,24 @@ impl Progress {
             .map(|r| format!("{:5.1} ms", r * 1e3))
             .unwrap_or_else(|| "   -    ".into());
         let frac = (s / len).clamp(0.0, 1.0);
-        let filled = (frac * 30.0).round() as usize;
-        let bar: String = "#".repeat(filled) + &" ".repeat(30 - filled);
-        let text = format!(
-            "[{bar}] {:3.0}%  s {s:4.2}/{len:4.2} m  t {t:6.1} s  rtt {rtt}  J1 {j1:.4}",
-            frac * 100.0
-        );
-        let mut err = std::io::stderr().lock();
-        if self.tty {
-            let _ = write!(err, "\r{text}\x1b[K");
+        let figures = format!("s {s:4.2}/{len:4.2} m  t {t:6.1} s  rtt {rtt}  J1 {j1:.4}");
+        if let Some(b) = &self.bar {
+            b.set_position((frac * 100.0).round() as u64);
+            b.set_message(figures);
         } else if t - self.last_plain >= 5.0 {
             self.last_plain = t;
-            let _ = writeln!(err, "{text}");
+            let filled = (frac * 30.0).round() as usize;
+            let bar: String = "#".repeat(filled) + &" ".repeat(30 - filled);
+            let mut err = std::io::stderr().lock();
+            let _ = writeln!(err, "[{bar}] {:3.0}%  {figures}", frac * 100.0);
+            let _ = err.flush();
         }
-        let _ = err.flush();
     }
 
-    /// End the display (newline after a redrawn line).
+    /// End the display (the bar stays, at its last figures).
     pub fn finish(&mut self) {
-        if self.tty {
-            let _ = writeln!(std::io::stderr());
+        if let Some(b) = &self.bar {
+            b.finish();
         }
     }
 }

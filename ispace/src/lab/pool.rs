@@ -1,11 +1,10 @@
-//! Run independent jobs on all cores (`std::thread::scope`), results in input order, with
-//! a progress bar on stderr.
+//! Run independent jobs on a pool of threads (rayon), results in input order, with a
+//! progress bar on stderr ([`crate::progress::bar`]).
 
-use std::io::Write;
-use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::Mutex;
+use rayon::prelude::*;
 
-/// `f` over `items` on `threads` threads; the first error wins.
+/// `f` over `items` on `threads` threads; every job runs, and the first error in input
+/// order wins.
 pub fn map<T: Sync, R: Send>(
     label: &str,
     items: &[T],
@@ -14,49 +13,24 @@ pub fn map<T: Sync, R: Send>(
     f: impl Fn(&T) -> anyhow::Result<R> + Sync,
 ) -> anyhow::Result<Vec<R>> {
     let n = items.len();
-    let next = AtomicUsize::new(0);
-    let done = AtomicUsize::new(0);
-    let results: Mutex<Vec<Option<anyhow::Result<R>>>> = Mutex::new((0..n).map(|_| None).collect());
-    let bar = |k: usize| {
-        if quiet {
-            return;
-        }
-        let w = 30;
-        let filled = (k * w).checked_div(n).unwrap_or(w);
-        let mut e = std::io::stderr().lock();
-        let _ = write!(
-            e,
-            "\r{label:14} [{}{}] {k}/{n}",
-            "#".repeat(filled),
-            " ".repeat(w - filled)
-        );
-        if k == n {
-            let _ = writeln!(e);
-        }
-        let _ = e.flush();
-    };
-    bar(0);
-    std::thread::scope(|s| {
-        for _ in 0..threads.clamp(1, n.max(1)) {
-            s.spawn(|| loop {
-                let i = next.fetch_add(1, Ordering::Relaxed);
-                if i >= n {
-                    break;
-                }
-                let r = f(&items[i]);
-                if let Ok(mut g) = results.lock() {
-                    g[i] = Some(r);
-                }
-                bar(done.fetch_add(1, Ordering::Relaxed) + 1);
-            });
-        }
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads.clamp(1, n.max(1)))
+        .thread_name(|i| format!("lab-{i}"))
+        .build()
+        .map_err(|e| anyhow::anyhow!("starting the lab's threads: {e}"))?;
+    let bar = crate::progress::bar(label, n as u64, quiet);
+    let results: Vec<anyhow::Result<R>> = pool.install(|| {
+        items
+            .par_iter()
+            .map(|x| {
+                let r = f(x);
+                bar.inc(1);
+                r
+            })
+            .collect()
     });
-    results
-        .into_inner()
-        .map_err(|_| anyhow::anyhow!("a worker panicked"))?
-        .into_iter()
-        .map(|r| r.unwrap_or_else(|| Err(anyhow::anyhow!("job not run"))))
-        .collect()
+    bar.finish();
+    results.into_iter().collect()
 }
 
 #[cfg(test)]
