@@ -216,10 +216,171 @@ struct Job {
     seed: u64,
 }
 
+impl Job {
+    /// Every row at `seeds` seeds from `first_seed`, row by row.
+    fn all(first_seed: u64, seeds: u64) -> Vec<Job> {
+        (0..ROWS.len())
+            .flat_map(|row| {
+                (0..seeds).map(move |k| Job {
+                    row,
+                    seed: first_seed + k,
+                })
+            })
+            .collect()
+    }
+}
+
+/// The header of `compare.csv`.
+const CSV_HEADER: &str = "set,label,seeds,j1_mean,j1_std,j2_mean,j2_std,j_mean,j_std,reached_goal_all,rtt_mean_s,j1_pub,j2_pub,j_pub,figure\n";
+
 struct Done {
     summary: PlantSummary,
     rows: Option<Vec<TrajectoryRow>>,
     wall_s: f64,
+}
+
+/// Every job (a row at a seed) on the pool, the trajectory kept at `args`' first seed.
+fn run_all(
+    args: &Args,
+    jobs: &[Job],
+    patch: &(impl Fn(usize, u64) -> anyhow::Result<Scenario> + Sync),
+) -> anyhow::Result<Vec<Done>> {
+    let first_seed = args.common.seed;
+    let memo = common::baseline::WeightsMemo::default();
+    pool::map(
+        "compare",
+        jobs,
+        args.common.threads(),
+        args.common.quiet,
+        |job| {
+            let ra = resolve(patch(job.row, job.seed)?)?;
+            let keep = job.seed == first_seed;
+            let mut rows = Vec::new();
+            let o = simulate(&ra, &memo.weights(&ra), |r| {
+                if keep {
+                    rows.push(*r)
+                }
+            })?;
+            Ok(Done {
+                summary: o.summary,
+                rows: keep.then_some(rows),
+                wall_s: o.wall_s,
+            })
+        },
+    )
+}
+
+/// The summary's title, command line and table header.
+fn md_header(args: &Args, seeds: u64, first_seed: u64, extra: &[String]) -> String {
+    let mut md = String::new();
+    let _ = writeln!(
+        md,
+        "# Chapter V comparison (virtual time, builtin `ispace` path, mean of {seeds} seeds from {first_seed})\n"
+    );
+    let _ = writeln!(
+        md,
+        "Command: `ispace lab compare --seeds {seeds} --seed {first_seed}{}{}`\n",
+        args.loop_mode
+            .map_or(String::new(), |l| format!(" --loop {l}")),
+        if extra.is_empty() {
+            String::new()
+        } else {
+            format!(" --sim-args \"{}\"", extra.join(" "))
+        }
+    );
+    let _ = writeln!(
+        md,
+        "Each row's scenario (first seed) is `scenarios/run_NN_*.toml`: `ispace sim --scenario FILE` \
+         replays it, `ispace run --scenario FILE` runs it over real UDP.\n\n\
+         | set | run | J1 (m s) | J2 (s) | J | J std | published J1 | published J2 | published J |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|");
+    md
+}
+
+/// Where a row's four-panel figure and trajectory CSV go, and what they show.
+struct Figure<'a> {
+    out: &'a std::path::Path,
+    path: &'a common::path::Path,
+    seed: u64,
+}
+
+impl Figure<'_> {
+    /// Row `r`'s figure and CSV (`name`.svg, `name`.csv) of `rows`, its first seed's run
+    /// (summary `s`).
+    fn write(
+        &self,
+        name: &str,
+        r: &Row,
+        rows: &[TrajectoryRow],
+        s: &PlantSummary,
+    ) -> anyhow::Result<()> {
+        let title = format!(
+            "Set {} | {} | seed {} | J1 {:.4}  J2 {:.2} s  J {:.2}",
+            r.set, r.label, self.seed, s.j1, s.j2, s.j
+        );
+        write(
+            self.out,
+            &format!("{name}.svg"),
+            &fig::four_panel(&title, self.path, rows, s.reached_goal.then_some(s.j2)),
+        )?;
+        let mut t = String::from(TrajectoryRow::CSV_HEADER);
+        t.push('\n');
+        for row in rows {
+            t.push_str(&row.to_csv());
+            t.push('\n');
+        }
+        write(self.out, &format!("{name}.csv"), &t)?;
+        Ok(())
+    }
+}
+
+/// Row `i` (`r`) of the summary's table and of the CSV, over its `runs` (`seeds` seeds);
+/// `name` is its figure's; `no_extra`: no --sim-args (the baseline's J is then 1).
+fn row_lines(
+    (md, csv): (&mut String, &mut String),
+    (i, r): (usize, &Row),
+    runs: &[&Done],
+    seeds: u64,
+    name: &str,
+    no_extra: bool,
+) {
+    let col = |f: fn(&PlantSummary) -> f64| {
+        mean_std(&runs.iter().map(|d| f(&d.summary)).collect::<Vec<_>>())
+    };
+    let (j1, j1s) = col(|s| s.j1);
+    let (j2, j2s) = col(|s| s.j2);
+    let (j, js) = col(|s| s.j);
+    let (rtt, _) = col(|s| s.rtt_mean_s);
+    let all_goal = runs.iter().all(|d| d.summary.reached_goal);
+    let p = r.published;
+    let pf = |k: usize, prec: usize| p.map_or("-".to_string(), |v| format!("{:.*}", prec, v[k]));
+    let goal = if all_goal {
+        ""
+    } else {
+        " (goal not reached in every seed)"
+    };
+    // The default weights are normalised on the baseline run, so its J (ours and the
+    // dissertation's) is 1 by construction, not a reproduction.
+    let construction = if i == BASELINE && no_extra {
+        " (J = 1 by construction: the weights are normalised on this run)"
+    } else {
+        ""
+    };
+    let _ = writeln!(
+        md,
+        "| {} | {}{goal}{construction} | {j1:.4} | {j2:.2} | {j:.2} | {js:.2} | {} | {} | {} |",
+        r.set,
+        r.label,
+        pf(0, 4),
+        pf(1, 4),
+        pf(2, 2)
+    );
+    let _ = writeln!(
+        csv,
+        "{},\"{}\",{seeds},{j1:.6},{j1s:.6},{j2:.4},{j2s:.4},{j:.4},{js:.4},{all_goal},{rtt:.5},{},{},{},{name}.svg",
+        r.set, r.label, pf(0, 4), pf(1, 4), pf(2, 2)
+    );
 }
 
 fn mean_std(v: &[f64]) -> (f64, f64) {
@@ -264,65 +425,18 @@ pub fn main(args: Args) -> anyhow::Result<()> {
     for row in 0..ROWS.len() {
         resolve(patch(row, args.common.seed)?)?;
     }
-    let jobs: Vec<Job> = (0..ROWS.len())
-        .flat_map(|row| {
-            (0..seeds).map(move |k| Job {
-                row,
-                seed: args.common.seed + k,
-            })
-        })
-        .collect();
+    let jobs = Job::all(args.common.seed, seeds);
     let first_seed = args.common.seed;
-    let memo = common::baseline::WeightsMemo::default();
-    let done = pool::map(
-        "compare",
-        &jobs,
-        args.common.threads(),
-        args.common.quiet,
-        |job| {
-            let ra = resolve(patch(job.row, job.seed)?)?;
-            let keep = job.seed == first_seed;
-            let mut rows = Vec::new();
-            let o = simulate(&ra, &memo.weights(&ra), |r| {
-                if keep {
-                    rows.push(*r)
-                }
-            })?;
-            Ok(Done {
-                summary: o.summary,
-                rows: keep.then_some(rows),
-                wall_s: o.wall_s,
-            })
-        },
-    )?;
+    let done = run_all(&args, &jobs, &patch)?;
     // The figures draw the path the rows ran (the builtin one unless --sim-args changes it).
     let path = resolve(patch(0, first_seed)?)?.path;
-    let mut csv = String::from(
-        "set,label,seeds,j1_mean,j1_std,j2_mean,j2_std,j_mean,j_std,reached_goal_all,rtt_mean_s,j1_pub,j2_pub,j_pub,figure\n",
-    );
-    let mut md = String::new();
-    let _ = writeln!(
-        md,
-        "# Chapter V comparison (virtual time, builtin `ispace` path, mean of {seeds} seeds from {first_seed})\n"
-    );
-    let _ = writeln!(
-        md,
-        "Command: `ispace lab compare --seeds {seeds} --seed {first_seed}{}{}`\n",
-        args.loop_mode
-            .map_or(String::new(), |l| format!(" --loop {l}")),
-        if extra.is_empty() {
-            String::new()
-        } else {
-            format!(" --sim-args \"{}\"", extra.join(" "))
-        }
-    );
-    let _ = writeln!(
-        md,
-        "Each row's scenario (first seed) is `scenarios/run_NN_*.toml`: `ispace sim --scenario FILE` \
-         replays it, `ispace run --scenario FILE` runs it over real UDP.\n\n\
-         | set | run | J1 (m s) | J2 (s) | J | J std | published J1 | published J2 | published J |"
-    );
-    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|");
+    let mut csv = String::from(CSV_HEADER);
+    let mut md = md_header(&args, seeds, first_seed, &extra);
+    let fig = Figure {
+        out: &out,
+        path: &path,
+        seed: first_seed,
+    };
     let (mut sim_s, mut wall_s) = (0.0, 0.0);
     for (i, r) in ROWS.iter().enumerate() {
         let runs: Vec<&Done> = done
@@ -335,64 +449,19 @@ pub fn main(args: Args) -> anyhow::Result<()> {
             sim_s += d.summary.j2;
             wall_s += d.wall_s;
         }
-        let col = |f: fn(&PlantSummary) -> f64| {
-            mean_std(&runs.iter().map(|d| f(&d.summary)).collect::<Vec<_>>())
-        };
-        let (j1, j1s) = col(|s| s.j1);
-        let (j2, j2s) = col(|s| s.j2);
-        let (j, js) = col(|s| s.j);
-        let (rtt, _) = col(|s| s.rtt_mean_s);
-        let all_goal = runs.iter().all(|d| d.summary.reached_goal);
         let name = format!("run_{:02}_{}", i + 1, slug(r.label));
         // The row's scenario at its first seed: `ispace sim --scenario` replays that run.
         write_scenario(&out, &name, &patch(i, first_seed)?)?;
         if let Some(rows) = runs.iter().find_map(|d| d.rows.as_ref()) {
-            let s = &runs[0].summary;
-            let title = format!(
-                "Set {} | {} | seed {first_seed} | J1 {:.4}  J2 {:.2} s  J {:.2}",
-                r.set, r.label, s.j1, s.j2, s.j
-            );
-            write(
-                &out,
-                &format!("{name}.svg"),
-                &fig::four_panel(&title, &path, rows, s.reached_goal.then_some(s.j2)),
-            )?;
-            let mut t = String::from(TrajectoryRow::CSV_HEADER);
-            t.push('\n');
-            for row in rows {
-                t.push_str(&row.to_csv());
-                t.push('\n');
-            }
-            write(&out, &format!("{name}.csv"), &t)?;
+            fig.write(&name, r, rows, &runs[0].summary)?;
         }
-        let p = r.published;
-        let pf =
-            |k: usize, prec: usize| p.map_or("-".to_string(), |v| format!("{:.*}", prec, v[k]));
-        let goal = if all_goal {
-            ""
-        } else {
-            " (goal not reached in every seed)"
-        };
-        // The default weights are normalised on the baseline run, so its J (ours and the
-        // dissertation's) is 1 by construction, not a reproduction.
-        let construction = if i == BASELINE && extra.is_empty() {
-            " (J = 1 by construction: the weights are normalised on this run)"
-        } else {
-            ""
-        };
-        let _ = writeln!(
-            md,
-            "| {} | {}{goal}{construction} | {j1:.4} | {j2:.2} | {j:.2} | {js:.2} | {} | {} | {} |",
-            r.set,
-            r.label,
-            pf(0, 4),
-            pf(1, 4),
-            pf(2, 2)
-        );
-        let _ = writeln!(
-            csv,
-            "{},\"{}\",{seeds},{j1:.6},{j1s:.6},{j2:.4},{j2s:.4},{j:.4},{js:.4},{all_goal},{rtt:.5},{},{},{},{name}.svg",
-            r.set, r.label, pf(0, 4), pf(1, 4), pf(2, 2)
+        row_lines(
+            (&mut md, &mut csv),
+            (i, r),
+            &runs,
+            seeds,
+            &name,
+            extra.is_empty(),
         );
     }
     let _ = writeln!(
