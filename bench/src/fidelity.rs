@@ -1,5 +1,5 @@
-//! Benchmark 2: fidelity of the whole runtime. A fleet of real plants (`plant --fleet P`,
-//! one process) runs loops through the real `netem-proxy` (iSpace histogram) to a real
+//! Benchmark 2: fidelity of the whole runtime. A fleet of real plants (`plant --fleet P
+//! --loop stop-and-wait`, one process) runs loops through the real `netem-proxy` (iSpace histogram) to a real
 //! `controller`. From the plants' own RTT measurements: the KS distance to the target
 //! histogram, and the latency the runtime adds (plant-observed RTT minus the delay the proxy
 //! recorded for that sample; the plant whose RTT sequence matches a proxy flow's delays is
@@ -121,6 +121,10 @@ pub fn run_one(plants: usize, secs: f64, period: f64, mcap: bool) -> anyhow::Res
             "--period",
             &period.to_string(),
         ])
+        // The stop-and-wait loop: one sample outstanding per plant, so each plant's RTTs
+        // are its proxy flow's delays in order (the periodic loop's samples in flight
+        // would be another figure).
+        .args(["--loop", "stop-and-wait"])
         .args([
             "--fleet-stagger-us",
             "1000",

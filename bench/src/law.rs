@@ -262,6 +262,10 @@ pub fn run(datagrams: usize, rate: f64) -> anyhow::Result<Vec<Row>> {
     .args(["--rtt", "builtin:ispace", "--seed", "7"])
     .args(["--split", &format!("fraction:{SPLIT}")])
     .args(["--queue", &queue_for(rate).to_string()])
+    // The bench's one sender is one source far beyond a plant's rate: the per-source
+    // limit is set to the whole offered rate (a second's worth at once), so the law is
+    // the only thing that delays or drops.
+    .args(["--source-rate", &format!("{rate:.0}")])
     .arg("--record")
     .arg(&record)
     .arg("--report-json")
@@ -278,31 +282,40 @@ pub fn run(datagrams: usize, rate: f64) -> anyhow::Result<Vec<Row>> {
     let mut down_delay = Vec::with_capacity(n);
     let mut up_err = Vec::with_capacity(n);
     let mut down_err = Vec::with_capacity(n);
-    let epoch = up_lines
-        .iter()
-        .zip(&sent)
-        .map(|((t, _), s)| s - (t * 1e9).round() as i128)
-        .max()
-        .unwrap_or(0);
-    let release = |(t, d): (f64, f64)| epoch + ((t + d) * 1e9).round() as i128;
-    let mut at_echo: Vec<Option<(i128, i128)>> = vec![None; n];
-    for (k, &(seq, arrival, echo_sent)) in echoed.iter().enumerate() {
-        let Some(slot) = at_echo.get_mut(seq as usize) else {
-            continue;
-        };
-        *slot = Some((arrival, echo_sent));
-        if let Some(&l) = down_lines.get(k) {
-            if let Some(Some(a)) = back.get(seq as usize) {
-                down_err.push((a - release(l)) as f64 * 1e-9);
-                down_delay.push((a - echo_sent) as f64 * 1e-9);
-            }
-        }
-    }
+    // The proxy records the datagrams it took in, in the order it took them in; the
+    // k-th `up` line is the k-th datagram sent only if it took in every one. Paired by
+    // [`pair`], or not at all: then the release error is not measured.
+    let at_echo = by_seq(&echoed, n);
+    let up_pairs = pair(&up_lines, (0..n).map(|k| at_echo[k].is_some()));
+    let epoch = up_pairs.as_ref().and_then(|p| {
+        p.iter()
+            .map(|&(k, (t, _))| sent[k] - (t * 1e9).round() as i128)
+            .max()
+    });
+    let release = |e: i128, (t, d): (f64, f64)| e + ((t + d) * 1e9).round() as i128;
     for (k, s) in sent.iter().enumerate() {
         if let Some((arrival, _)) = at_echo[k] {
             up_delay.push((arrival - s) as f64 * 1e-9);
-            if let Some(&l) = up_lines.get(k) {
-                up_err.push((arrival - release(l)) as f64 * 1e-9);
+        }
+    }
+    let back_of = |k: usize| back.get(echoed[k].0 as usize).copied().flatten();
+    for (k, &(_, _, echo_sent)) in echoed.iter().enumerate() {
+        if let Some(a) = back_of(k) {
+            down_delay.push((a - echo_sent) as f64 * 1e-9);
+        }
+    }
+    let down_pairs = pair(&down_lines, (0..echoed.len()).map(|k| back_of(k).is_some()));
+    if let (Some(e), Some(p)) = (epoch, &up_pairs) {
+        for &(k, l) in p {
+            if let Some((arrival, _)) = at_echo[k] {
+                up_err.push((arrival - release(e, l)) as f64 * 1e-9);
+            }
+        }
+    }
+    if let (Some(e), Some(p)) = (epoch, &down_pairs) {
+        for &(k, l) in p {
+            if let Some(a) = back_of(k) {
+                down_err.push((a - release(e, l)) as f64 * 1e-9);
             }
         }
     }
@@ -333,6 +346,19 @@ pub fn run(datagrams: usize, rate: f64) -> anyhow::Result<Vec<Row>> {
     ] {
         let ks = ks2(delays, &law);
         let (p50, p99) = (quantile(err, 0.5), quantile(err, 0.99));
+        let measured = if err.is_empty() {
+            format!(
+                "- (not measured: {lines} record lines pair neither with the datagrams \
+                 sent nor with those that arrived)"
+            )
+        } else {
+            format!(
+                "{} (p50 {}, max {})",
+                us(p99),
+                us(p50),
+                us(err.iter().copied().fold(f64::NAN, f64::max))
+            )
+        };
         rows.push(
             Row::new(
                 &format!(
@@ -355,10 +381,7 @@ pub fn run(datagrams: usize, rate: f64) -> anyhow::Result<Vec<Row>> {
                 &format!("proxy law at {offered:.0} datagrams/s, {name}: release error p99 (independent receiver)"),
                 "<= 100 us, no loss",
                 format!(
-                    "{} (p50 {}, max {}), {lost} lost of {}, proxy drops {drops}",
-                    us(p99),
-                    us(p50),
-                    us(err.iter().copied().fold(f64::NAN, f64::max)),
+                    "{measured}, {lost} lost of {}, proxy drops {drops}",
                     if name == "up" { n } else { echoed.len() }
                 ),
                 format!(
@@ -368,10 +391,41 @@ pub fn run(datagrams: usize, rate: f64) -> anyhow::Result<Vec<Row>> {
                 ),
             )
             .ratio(p99 / quantile(&hop, 0.99))
-            .pass(p99 <= 100e-6 && lost == 0),
+            .pass(!err.is_empty() && p99 <= 100e-6 && lost == 0),
         );
     }
     Ok(rows)
+}
+
+/// The echo's arrival and send instants by seq (`None`: it never came).
+fn by_seq(echoed: &[Echoed], n: usize) -> Vec<Option<(i128, i128)>> {
+    let mut v = vec![None; n];
+    for &(seq, arrival, sent) in echoed {
+        if let Some(slot) = v.get_mut(seq as usize) {
+            *slot = Some((arrival, sent));
+        }
+    }
+    v
+}
+
+/// Pairs the proxy's record `lines` of one direction (in the order it took the datagrams
+/// in) with the datagrams offered to it (`arrived`: in the order sent, whether each reached
+/// its receiver): one to one when the proxy recorded every datagram; else one to one with
+/// those that arrived, when they are as many as the lines (each arrival crossed the proxy,
+/// so it is one of the recorded datagrams, and order is kept on the one loopback path).
+/// `None` when neither count matches: which line is which datagram is then unknown.
+fn pair(
+    lines: &[(f64, f64)],
+    arrived: impl ExactSizeIterator<Item = bool>,
+) -> Option<Vec<(usize, (f64, f64))>> {
+    if lines.len() == arrived.len() {
+        return Some(lines.iter().copied().enumerate().collect());
+    }
+    let got: Vec<usize> = arrived
+        .enumerate()
+        .filter_map(|(k, a)| a.then_some(k))
+        .collect();
+    (got.len() == lines.len()).then(|| got.into_iter().zip(lines.iter().copied()).collect())
 }
 
 fn start_echo(count: usize) -> anyhow::Result<util::Server> {
@@ -390,4 +444,22 @@ fn hop(rate: f64, n: usize) -> anyhow::Result<Vec<f64>> {
         .iter()
         .filter_map(|&(s, a, _)| sent.get(s as usize).map(|t| (a - t) as f64 * 1e-9))
         .collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::pair;
+
+    #[test]
+    fn record_lines_pair_with_what_was_sent_or_with_what_arrived_or_not_at_all() {
+        let lines = [(0.0, 0.1), (0.2, 0.3)];
+        // Every datagram recorded: by position.
+        let all = pair(&lines, [true, false].into_iter()).unwrap();
+        assert_eq!(all.iter().map(|p| p.0).collect::<Vec<_>>(), [0, 1]);
+        // The proxy dropped the middle one: the lines are the two that arrived.
+        let some = pair(&lines, [true, false, true].into_iter()).unwrap();
+        assert_eq!(some, vec![(0, (0.0, 0.1)), (2, (0.2, 0.3))]);
+        // Neither count matches: unknown.
+        assert!(pair(&lines, [true, false, false, false].into_iter()).is_none());
+    }
 }
