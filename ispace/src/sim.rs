@@ -13,7 +13,7 @@ use common::plant_core::{PlantCore, PlantSummary, TrajectoryRow};
 use common::proxy_core::{ProxyCore, ProxyCoreConfig};
 use common::rtt::{Dir, ImpairCounts, NetworkDrops, RttPairing};
 use common::scenario::{Resolved, Weights};
-use recording::observe::SimRecorder;
+use recording::deferred::Deferred;
 use recording::TimeBase;
 use serde_json::json;
 use shell::exit::config_err;
@@ -135,11 +135,12 @@ pub fn main(args: RunOptions) -> anyhow::Result<()> {
             let mut rec = crate::record::start(&mcap, &resolved, TimeBase::VIRTUAL)?;
             rec.set_layout(args.layout());
             let plant_id = resolved.plant_config(&weights).plant_id;
-            let mut obs = SimRecorder::new(&mut rec, plant_id, &mut on_row);
+            // The recording is encoded on a thread of its own, beside the run.
+            let recording =
+                |e| anyhow::Error::new(e).context(format!("recording {}", mcap.display()));
+            let mut obs = Deferred::new(rec, plant_id, &mut on_row).map_err(recording)?;
             let outcome = simulate_observed(&resolved, &weights, &mut obs)?;
-            if let Some(e) = obs.error.take() {
-                return Err(e).with_context(|| format!("recording {}", mcap.display()));
-            }
+            let rec = obs.finish().map_err(recording)?;
             let recorded = rec
                 .finish()
                 .with_context(|| format!("writing {}", mcap.display()))?;

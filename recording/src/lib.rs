@@ -7,10 +7,11 @@
 //! the controller's [`common::controller_core::Decision`], the network's
 //! [`common::proxy_core::DelayRecord`]); the edge hands those to a [`Recorder`], which
 //! encodes them and queues them to the file's writer thread ([`sink`]). [`observe`] records
-//! a virtual-time run; [`merge`] joins the files of the processes of one `ispace run`;
+//! a virtual-time run ([`deferred`]: on a thread of its own); [`merge`] joins the files of the processes of one `ispace run`;
 //! [`read`] reads a file back.
 
 pub mod cdr;
+pub mod deferred;
 pub mod live;
 pub mod live_gate;
 pub mod merge;

@@ -125,6 +125,9 @@ pub struct Recorder {
     /// The message being encoded (its capacity kept from message to message).
     scratch: Vec<u8>,
     undecodable: u64,
+    /// The last datagram decoded and what it decoded to: a virtual-time run shows each
+    /// datagram more than once (sent, delivered, applied), one after the other.
+    last: Option<(Vec<u8>, Packet)>,
 }
 
 fn dir_code(d: Dir) -> u8 {
@@ -203,6 +206,7 @@ impl Recorder {
             layout: Layout::DEFAULT,
             scratch: Vec::with_capacity(1024),
             undecodable: 0,
+            last: None,
         })
     }
 
@@ -425,11 +429,20 @@ impl Recorder {
     }
 
     fn decode(&mut self, bytes: &[u8]) -> Option<Packet> {
-        let p = common::auth::decode(self.key.as_deref(), bytes).ok();
-        if p.is_none() {
-            self.undecodable += 1;
+        if let Some((b, p)) = &self.last {
+            if b.as_slice() == bytes {
+                return Some(*p);
+            }
         }
-        p
+        let Ok(p) = common::auth::decode(self.key.as_deref(), bytes) else {
+            self.undecodable += 1;
+            return None;
+        };
+        let (b, last) = self.last.get_or_insert_with(|| (Vec::new(), p));
+        b.clear();
+        b.extend_from_slice(bytes);
+        *last = p;
+        Some(p)
     }
 
     /// A datagram this process sent at clock time `t`: a sensor packet also gives the

@@ -30,7 +30,7 @@ pub const PROFILE: &str = "ros2";
 /// Bytes of messages after which a chunk is closed and committed (a chunk is closed by its
 /// age long before this in a process that records as it runs; a virtual-time run writes a
 /// few chunks of this size).
-pub const CHUNK: u64 = 1 << 20;
+pub const CHUNK: u64 = 1 << 17;
 
 /// Age after which a chunk is closed and committed.
 pub const CHUNK_AGE: Duration = Duration::from_millis(250);
