@@ -198,6 +198,9 @@ pub struct ControllerCore<A> {
     counters: ControllerCounters,
     tx: VecDeque<(A, Vec<u8>)>,
     last_decision: Option<Decision>,
+    /// The decision of the last datagram handled whose reply was queued, until
+    /// [`Self::poll_decision`] takes it.
+    decided: Option<Decision>,
     /// With a key: packets sealed/opened, a replay window per session, epochs only rise.
     key: Option<Arc<crate::auth::Key>>,
     /// First header `seq` of a new session's replies, minus one (see [`Self::set_seq_base`]).
@@ -225,6 +228,7 @@ impl<A: Clone + Eq + Hash> ControllerCore<A> {
             counters: ControllerCounters::default(),
             tx: VecDeque::new(),
             last_decision: None,
+            decided: None,
             key: None,
             seq_base: 0,
             prediction_errors: Reservoir::new(PREDICTION_ERRORS_KEPT),
@@ -301,6 +305,13 @@ impl<A: Clone + Eq + Hash> ControllerCore<A> {
 
     pub fn last_decision(&self) -> Option<Decision> {
         self.last_decision
+    }
+
+    /// The decision the last [`Self::handle_datagram`] replied with (its reply is queued
+    /// for [`Self::poll_transmit`]), once; `None` when that datagram was not answered with
+    /// a decision (dropped, a cookie reply, the answer withheld).
+    pub fn poll_decision(&mut self) -> Option<Decision> {
+        self.decided.take()
     }
 
     /// A reply to send, with its destination.
@@ -387,6 +398,7 @@ impl<A: Clone + Eq + Hash> ControllerCore<A> {
         self.counters.received += 1;
         self.last_in_session = false;
         self.to_charge = None;
+        self.decided = None;
         let (sensor, cookie) = match crate::auth::decode_with_cookie(self.key.as_deref(), bytes) {
             Ok((Packet::Sensor(s), cookie)) => (s, cookie),
             Ok((Packet::Control(_) | Packet::Reference(_), _)) => {
@@ -472,6 +484,7 @@ impl<A: Clone + Eq + Hash> ControllerCore<A> {
         session.validation.on_sent(buf.len(), sensor.sample_seq);
         self.tx.push_back((session.addr.clone(), buf));
         self.counters.replies += 1;
+        self.decided = Some(decision);
     }
 
     /// Unkeyed: the session of `(from, plant id)`, opened or reset to a new epoch as needed.

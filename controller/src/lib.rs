@@ -160,9 +160,33 @@ fn serve(
     stop: &AtomicBool,
 ) -> anyhow::Result<ControllerReport> {
     let fd = socket.as_raw_fd();
+    let realtime = prepare_thread(fd, opts.realtime)?;
+    let clock = Clock::start();
+    let rec = start_recording(opts.record.as_ref(), &clock, opts.key.clone())?;
+    let core = new_core(cfg, opts.key.clone());
+    let traffic = Arc::new(std::sync::atomic::AtomicU64::new(0));
+    let keep_warm = if opts.keep_warm {
+        shell::warm::KeepWarm::spawn(shell::warm::IDLE, traffic.clone())
+            .map_err(|e| tracing::info!("no keep-warm thread: {e}"))
+            .ok()
+    } else {
+        None
+    };
+    let mut server = Server::new(fd, clock, core, rec, &opts, traffic);
+    let mut rx = RecvBatch::new(BATCH);
+    while !stop.load(Ordering::Relaxed) {
+        let n = server.receive(&mut rx);
+        server.handle_batch(&rx, n);
+        server.check_timers();
+    }
+    Ok(server.finish(realtime, keep_warm.map_or(0, |k| k.stop())))
+}
+
+/// The I/O thread's scheduling and its socket's options; whether it runs `SCHED_FIFO`.
+fn prepare_thread(fd: RawFd, want_realtime: bool) -> anyhow::Result<bool> {
     let realtime =
-        opts.realtime && shell::sched::try_set_realtime(shell::sched::CONTROLLER_PRIORITY);
-    if opts.realtime && !realtime {
+        want_realtime && shell::sched::try_set_realtime(shell::sched::CONTROLLER_PRIORITY);
+    if want_realtime && !realtime {
         tracing::info!("SCHED_FIFO refused: serving as an ordinary thread");
     }
     mmsg::set_rcvbuf(fd, RCVBUF_BYTES);
@@ -170,38 +194,50 @@ fn serve(
     if let Err(e) = mmsg::enable_timestamps(fd) {
         tracing::debug!("SO_TIMESTAMPNS refused ({e}): no wake-up figures");
     }
-    let clock = Clock::start();
-    let mut rec = match &opts.record {
-        Some(to) => {
-            let (t, rt) = clock.receipt();
-            if let Some(a) = to.live.filter(|a| !a.ip().is_loopback()) {
-                tracing::warn!(
-                    addr = %a,
-                    "live view on a non-loopback address: anyone who reaches it reads the telemetry (it has no authentication; a browser page is refused unless its Origin is loopback or given by --live-origin); docs/RECORDING.md"
-                );
-            }
-            let origins = recording::live_gate::Origins {
-                allowed: to.live_origins.clone(),
-            };
-            let live = to
-                .live
-                .map(|a| recording::live::Live::start(a, origins))
-                .transpose()?;
-            if let Some(l) = &live {
-                tracing::info!(addr = %l.addr(), "live view (Foxglove WebSocket)");
-            }
-            let base = TimeBase::realtime(t, rt);
-            let mut r = Recorder::new(to.file.as_deref(), live, base, opts.key.clone())?;
-            r.scenario(&to.scenario_toml)?;
-            Some(r)
-        }
-        None => None,
+    Ok(realtime)
+}
+
+/// The recorder `to` asks for (a file, a live view, or both), on `clock`'s time base.
+fn start_recording(
+    to: Option<&RecordTo>,
+    clock: &Clock,
+    key: Option<Arc<common::auth::Key>>,
+) -> anyhow::Result<Option<Recorder>> {
+    let Some(to) = to else {
+        return Ok(None);
     };
+    let (t, rt) = clock.receipt();
+    if let Some(a) = to.live.filter(|a| !a.ip().is_loopback()) {
+        tracing::warn!(
+            addr = %a,
+            "live view on a non-loopback address: anyone who reaches it reads the telemetry (it has no authentication; a browser page is refused unless its Origin is loopback or given by --live-origin); docs/RECORDING.md"
+        );
+    }
+    let origins = recording::live_gate::Origins {
+        allowed: to.live_origins.clone(),
+    };
+    let live = to
+        .live
+        .map(|a| recording::live::Live::start(a, origins))
+        .transpose()?;
+    if let Some(l) = &live {
+        tracing::info!(addr = %l.addr(), "live view (Foxglove WebSocket)");
+    }
+    let base = TimeBase::realtime(t, rt);
+    let mut r = Recorder::new(to.file.as_deref(), live, base, key)?;
+    r.scenario(&to.scenario_toml)?;
+    Ok(Some(r))
+}
+
+/// The core of `cfg`, its sources by IP address, and with `key` its cookies, key and reply
+/// numbering.
+fn new_core(
+    cfg: ControllerConfig,
+    key: Option<Arc<common::auth::Key>>,
+) -> ControllerCore<SocketAddr> {
     let mut core: ControllerCore<SocketAddr> = ControllerCore::new(cfg);
     core.set_source_of(common::controller_core::source_of_socket);
-    let key = opts.key.clone();
-    let opts_fault = opts.fault;
-    if let Some(k) = opts.key {
+    if let Some(k) = key {
         // A fresh secret per process: a restarted controller honours no earlier cookie.
         core.set_cookie_secret(common::cookie::CookieSecret::new(rand::random()));
         core.set_key(k);
@@ -211,42 +247,80 @@ fn serve(
             .unwrap_or(0);
         core.set_seq_base(ns);
     }
-    let traffic = Arc::new(std::sync::atomic::AtomicU64::new(0));
-    let keep_warm = if opts.keep_warm {
-        shell::warm::KeepWarm::spawn(shell::warm::IDLE, traffic.clone())
-            .map_err(|e| tracing::info!("no keep-warm thread: {e}"))
-            .ok()
-    } else {
-        None
-    };
-    let mut rx = RecvBatch::new(BATCH);
-    let mut tx = SendBatch::new(BATCH);
-    // Exact moments, quantiles from a bounded sample: memory stays flat on long runs
-    // (the three hold 480 kB at most, reached after 20,000 datagrams).
-    let mut handling = Reservoir::new(TIMING_KEPT);
-    let mut wake = Reservoir::new(TIMING_KEPT);
-    let mut arrival_to_send = Reservoir::new(TIMING_KEPT);
-    let mut send_errors = 0u64;
-    let mut recv_errors = 0u64;
-    // The datagrams whose replies wait for the next flush: taken at, kernel stamp.
-    let mut group: Vec<(Instant, Option<i128>)> = Vec::with_capacity(SEND_EVERY);
-    // The core's timers (a scan over the sessions) are looked at once per MAX_WAIT.
-    let mut next_timer_check = 0.0;
-    // One drop reason taking every sample (a key that differs) is warned about once.
-    let mut dominance = common::drops::Dominance::new();
-    let mut warn_dominant = |c: &ControllerCounters| {
-        let accepted = c.received.saturating_sub(c.drops.total());
-        if let Some(line) = dominance.check(&c.drops, accepted) {
-            tracing::warn!("controller: {line}");
+    core
+}
+
+/// Exact moments, quantiles from a bounded sample: memory stays flat on long runs (the
+/// three hold 480 kB at most, reached after 20,000 datagrams).
+struct Timings {
+    handling: Reservoir,
+    wake: Reservoir,
+    arrival_to_send: Reservoir,
+}
+
+/// The I/O thread's state between two receives.
+struct Server {
+    fd: RawFd,
+    clock: Clock,
+    core: ControllerCore<SocketAddr>,
+    rec: Option<Recorder>,
+    key: Option<Arc<common::auth::Key>>,
+    fault: Option<fault::Fault>,
+    /// Datagrams received, for the keep-warm thread.
+    traffic: Arc<std::sync::atomic::AtomicU64>,
+    tx: SendBatch,
+    timings: Timings,
+    send_errors: u64,
+    recv_errors: u64,
+    /// The datagrams whose replies wait for the next flush: taken at, kernel stamp.
+    group: Vec<(Instant, Option<i128>)>,
+    /// The core's timers (a scan over the sessions) are looked at once per MAX_WAIT.
+    next_timer_check: f64,
+    /// One drop reason taking every sample (a key that differs) is warned about once.
+    dominance: common::drops::Dominance,
+    /// Until when the socket is polled rather than waited on (a batch came just before).
+    poll_until: Option<Instant>,
+}
+
+impl Server {
+    fn new(
+        fd: RawFd,
+        clock: Clock,
+        core: ControllerCore<SocketAddr>,
+        rec: Option<Recorder>,
+        opts: &ServeOptions,
+        traffic: Arc<std::sync::atomic::AtomicU64>,
+    ) -> Self {
+        Self {
+            fd,
+            clock,
+            core,
+            rec,
+            key: opts.key.clone(),
+            fault: opts.fault,
+            traffic,
+            tx: SendBatch::new(BATCH),
+            timings: Timings {
+                handling: Reservoir::new(TIMING_KEPT),
+                wake: Reservoir::new(TIMING_KEPT),
+                arrival_to_send: Reservoir::new(TIMING_KEPT),
+            },
+            send_errors: 0,
+            recv_errors: 0,
+            group: Vec::with_capacity(SEND_EVERY),
+            next_timer_check: 0.0,
+            dominance: common::drops::Dominance::new(),
+            poll_until: None,
         }
-    };
-    // Until when the socket is polled rather than waited on (a batch came just before).
-    let mut poll_until: Option<Instant> = None;
-    while !stop.load(Ordering::Relaxed) {
-        let polling = poll_until.is_some_and(|t| Instant::now() < t);
+    }
+
+    /// Take what the socket holds into `rx`: polled within [`POLL_WINDOW`] of the last
+    /// batch, else waited for (at most [`MAX_WAIT`]). The number of datagrams taken.
+    fn receive(&mut self, rx: &mut RecvBatch) -> usize {
+        let polling = self.poll_until.is_some_and(|t| Instant::now() < t);
         let got = match polling {
-            true => rx.recv(fd),
-            false => rx.recv_wait(fd),
+            true => rx.recv(self.fd),
+            false => rx.recv_wait(self.fd),
         };
         let n = match got {
             Ok(n) => n,
@@ -258,119 +332,149 @@ fn serve(
                         | io::ErrorKind::Interrupted
                 ) {
                     // ICMP errors reported on the socket and the like: skipped.
-                    recv_errors += 1;
+                    self.recv_errors += 1;
                 }
                 0
             }
         };
         if n > 0 {
-            traffic.fetch_add(n as u64, Ordering::Relaxed);
-            poll_until = Some(Instant::now() + POLL_WINDOW);
+            self.traffic.fetch_add(n as u64, Ordering::Relaxed);
+            self.poll_until = Some(Instant::now() + POLL_WINDOW);
         }
+        n
+    }
+
+    /// The first `n` datagrams of `rx`, in order, each to the core and its replies out.
+    fn handle_batch(&mut self, rx: &RecvBatch, n: usize) {
         // The batch's receipt on both clocks: each sample's arrival (`ctrl_recv_ns`) is its
         // kernel stamp on the controller's clock.
-        let (t_rx, rt_rx) = clock.receipt();
+        let receipt = self.clock.receipt();
         for j in 0..n {
-            let taken = Instant::now();
-            let d = rx.get(j);
-            group.push((taken, d.stamp_ns));
-            if let Some(age) = mmsg::stamp_age(d.stamp_ns, mmsg::realtime_ns()) {
-                wake.push(age);
+            self.handle_one(rx.get(j), receipt);
+            if self.group.len() == SEND_EVERY || j + 1 == n {
+                self.flush_group();
             }
-            let now = clock.now();
-            let replies = core.counters().replies;
-            match d.from {
-                Some(from) => {
-                    let arrived = shell::clock::arrival(t_rx, rt_rx, d.stamp_ns);
-                    let faulty = opts_fault.and_then(|f| f.incoming(key.as_deref(), from, d.bytes));
-                    core.handle_datagram(
-                        arrived.min(clock.now()),
-                        from,
-                        faulty.as_deref().unwrap_or(d.bytes),
-                    )
+        }
+    }
+
+    /// One datagram to the core; its decision, if it got one, billed and recorded; the
+    /// replies queued.
+    fn handle_one(&mut self, d: mmsg::Received<'_>, (t_rx, rt_rx): (f64, i128)) {
+        let taken = Instant::now();
+        self.group.push((taken, d.stamp_ns));
+        if let Some(age) = mmsg::stamp_age(d.stamp_ns, mmsg::realtime_ns()) {
+            self.timings.wake.push(age);
+        }
+        let now = self.clock.now();
+        let Some(from) = d.from else {
+            self.recv_errors += 1;
+            return self.send_replies();
+        };
+        let arrived = shell::clock::arrival(t_rx, rt_rx, d.stamp_ns);
+        let key = self.key.as_deref();
+        let faulty = self.fault.and_then(|f| f.incoming(key, from, d.bytes));
+        let bytes = faulty.as_deref().unwrap_or(d.bytes);
+        self.core
+            .handle_datagram(arrived.min(self.clock.now()), from, bytes);
+        let decision = self.core.poll_decision();
+        if decision.is_some() {
+            // The core's time on this sample, billed to its session's budget.
+            self.core.charge(taken.elapsed().as_secs_f64());
+        }
+        // Only a datagram of a session that exists gets recorded (and a channel).
+        if self.core.last_in_session() {
+            keep_recording(&mut self.rec, |r| record(r, now, d.bytes, decision));
+        }
+        self.send_replies();
+        // Only when someone listens: nothing per datagram otherwise.
+        if let Some(d) = decision.filter(|_| tracing::enabled!(tracing::Level::TRACE)) {
+            tracing::trace!(
+                plant = d.plant_id,
+                seq = d.sample_seq,
+                tau_hat = d.tau_hat,
+                v = d.cmd.v,
+                omega = d.cmd.omega,
+                "decision"
+            );
+        }
+    }
+
+    /// Every reply the core has queued, stamped as it is handed to the socket (its
+    /// `ctrl_send_ns` and `send_time_ns`), recorded, and queued for the next `sendmmsg`.
+    fn send_replies(&mut self) {
+        let key = self.key.clone();
+        while let Some((to, mut pkt)) = self.core.poll_transmit() {
+            let sent_s = self.clock.now();
+            let sent_ns = common::plant_core::secs_to_ns(sent_s);
+            common::auth::stamp_send(key.as_deref(), &mut pkt, sent_ns);
+            let again = self.fault.and_then(|f| f.apply(key.as_deref(), &mut pkt));
+            keep_recording(&mut self.rec, |r| r.sent(sent_s, &pkt, true));
+            for p in std::iter::once(&pkt).chain(&again) {
+                if self.tx.is_full() {
+                    self.send_errors += flush(self.fd, &mut self.tx);
                 }
-                None => recv_errors += 1,
-            }
-            let decided = core.counters().replies > replies;
-            if decided {
-                // The core's time on this sample, billed to its session's budget.
-                core.charge(taken.elapsed().as_secs_f64());
-            }
-            let decision = decided.then(|| core.last_decision()).flatten();
-            // Only a datagram of a session that exists gets recorded (and a channel).
-            if core.last_in_session() {
-                keep_recording(&mut rec, |r| record(r, now, d.bytes, decision));
-            }
-            while let Some((to, mut pkt)) = core.poll_transmit() {
-                // `ctrl_send_ns` and `send_time_ns`: the instant it is handed to the socket.
-                let sent_s = clock.now();
-                common::auth::stamp_send(
-                    key.as_deref(),
-                    &mut pkt,
-                    common::plant_core::secs_to_ns(sent_s),
-                );
-                let again = opts_fault.and_then(|f| f.apply(key.as_deref(), &mut pkt));
-                keep_recording(&mut rec, |r| r.sent(sent_s, &pkt, true));
-                for p in std::iter::once(&pkt).chain(&again) {
-                    if tx.is_full() {
-                        send_errors += flush(fd, &mut tx);
-                    }
-                    if !tx.push(p, to) {
-                        send_errors += 1;
-                    }
-                }
-            }
-            // Only when someone listens: nothing per datagram otherwise.
-            let traced = tracing::enabled!(tracing::Level::TRACE);
-            if let Some(d) = traced.then(|| core.last_decision()).flatten() {
-                tracing::trace!(
-                    plant = d.plant_id,
-                    seq = d.sample_seq,
-                    tau_hat = d.tau_hat,
-                    v = d.cmd.v,
-                    omega = d.cmd.omega,
-                    "decision"
-                );
-            }
-            if group.len() == SEND_EVERY || j + 1 == n {
-                send_errors += flush(fd, &mut tx);
-                let sent = Instant::now();
-                let sent_rt = mmsg::realtime_ns();
-                for (t_in, stamp) in group.drain(..) {
-                    handling.push((sent - t_in).as_secs_f64());
-                    if let Some(age) = mmsg::stamp_age(stamp, sent_rt) {
-                        arrival_to_send.push(age);
-                    }
+                if !self.tx.push(p, to) {
+                    self.send_errors += 1;
                 }
             }
         }
-        let now = clock.now();
-        if now >= next_timer_check {
-            next_timer_check = now + MAX_WAIT.as_secs_f64();
-            if core.poll_timeout().is_some_and(|d| d <= now) {
-                core.handle_timeout(now);
+    }
+
+    /// Send the queued replies; time each datagram of the group to this send.
+    fn flush_group(&mut self) {
+        self.send_errors += flush(self.fd, &mut self.tx);
+        let sent = Instant::now();
+        let sent_rt = mmsg::realtime_ns();
+        for (t_in, stamp) in self.group.drain(..) {
+            self.timings.handling.push((sent - t_in).as_secs_f64());
+            if let Some(age) = mmsg::stamp_age(stamp, sent_rt) {
+                self.timings.arrival_to_send.push(age);
             }
-            warn_dominant(core.counters());
         }
     }
-    warn_dominant(core.counters());
-    match rec.map(Recorder::finish) {
-        Some(Ok(w)) => tracing::info!(messages = w.total, bytes = w.bytes, "recording written"),
-        Some(Err(e)) => tracing::warn!("recording incomplete: {e}"),
-        None => {}
+
+    /// The core's timers (idle sessions), and the dominant drop reason, once per
+    /// [`MAX_WAIT`].
+    fn check_timers(&mut self) {
+        let now = self.clock.now();
+        if now >= self.next_timer_check {
+            self.next_timer_check = now + MAX_WAIT.as_secs_f64();
+            if self.core.poll_timeout().is_some_and(|d| d <= now) {
+                self.core.handle_timeout(now);
+            }
+            self.warn_dominant();
+        }
     }
-    Ok(ControllerReport {
-        counters: core.counters().clone(),
-        sessions_at_end: core.sessions(),
-        handling: handling.summary(),
-        wake: wake.summary(),
-        arrival_to_send: arrival_to_send.summary(),
-        send_errors,
-        recv_errors,
-        realtime,
-        warm_ups: keep_warm.map_or(0, |k| k.stop()),
-        prediction_error: core.prediction_errors().summary(),
-    })
+
+    fn warn_dominant(&mut self) {
+        let c = self.core.counters();
+        let accepted = c.received.saturating_sub(c.drops.total());
+        if let Some(line) = self.dominance.check(&c.drops, accepted) {
+            tracing::warn!("controller: {line}");
+        }
+    }
+
+    /// Close the recording; the report.
+    fn finish(mut self, realtime: bool, warm_ups: u64) -> ControllerReport {
+        self.warn_dominant();
+        match self.rec.take().map(Recorder::finish) {
+            Some(Ok(w)) => tracing::info!(messages = w.total, bytes = w.bytes, "recording written"),
+            Some(Err(e)) => tracing::warn!("recording incomplete: {e}"),
+            None => {}
+        }
+        ControllerReport {
+            counters: self.core.counters().clone(),
+            sessions_at_end: self.core.sessions(),
+            handling: self.timings.handling.summary(),
+            wake: self.timings.wake.summary(),
+            arrival_to_send: self.timings.arrival_to_send.summary(),
+            send_errors: self.send_errors,
+            recv_errors: self.recv_errors,
+            realtime,
+            warm_ups,
+            prediction_error: self.core.prediction_errors().summary(),
+        }
+    }
 }
 
 /// Record with `f`; on its first error, warn and stop recording (the controller keeps

@@ -150,3 +150,23 @@ fn displacement_counts_a_source_across_its_addresses() {
     assert_eq!(c.counters().sessions_displaced, 1);
     assert_eq!(replies(&mut c), 17);
 }
+
+/// A decision is polled once, after the datagram it answers; a datagram without a reply
+/// (garbage, a stale copy) leaves none behind, not even the previous one.
+#[test]
+fn a_decision_is_polled_once_and_only_for_a_reply() {
+    let mut c = controller(16, Limits::default());
+    c.handle_datagram(0.001, 256, &sample(1, 1));
+    let d = c.poll_decision().expect("the sample was answered");
+    assert_eq!((d.plant_id, d.sample_seq), (1, 1));
+    assert!(c.poll_decision().is_none(), "taken once");
+    c.handle_datagram(0.002, 256, &sample(1, 2));
+    c.handle_datagram(0.003, 256, b"garbage");
+    assert!(
+        c.poll_decision().is_none(),
+        "the garbage's, not the sample's before it"
+    );
+    c.handle_datagram(0.004, 256, &sample(1, 2));
+    assert!(c.poll_decision().is_none(), "a stale copy is not answered");
+    assert_eq!(replies(&mut c), 2);
+}
