@@ -19,11 +19,11 @@ use std::sync::Arc;
 use std::thread::JoinHandle;
 
 /// Events per batch handed to the recording thread.
-const BATCH: usize = 512;
+const BATCH: usize = 256;
 
 /// Batches in flight at most: the loop waits for the recording thread beyond them (no
 /// event is dropped), so the copies held stay bounded.
-const IN_FLIGHT: usize = 16;
+const IN_FLIGHT: usize = 4;
 
 /// What the loop showed; datagram bytes are `len` bytes of the batch's bytes from `start`.
 enum Event {
