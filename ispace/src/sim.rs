@@ -274,6 +274,55 @@ mod tests {
         assert_eq!(sim(&[]).summary.j, 1.9933365901168285);
     }
 
+    /// The recorder on a thread of its own (`recording::deferred`, what `ispace sim`
+    /// uses) writes the messages the run's thread writes with `SimRecorder`: the same
+    /// topics, times and bytes, in the same order; and a loss run (resends, drops) too.
+    #[test]
+    fn the_recorder_thread_writes_what_the_run_thread_would() {
+        use recording::{observe::SimRecorder, read, Recorder};
+        let dir = std::env::temp_dir().join(format!("ispace-sim-deferred-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        for argv in [
+            &["--path", "turn90"][..],
+            &["--loss", "0.05", "--seed", "4"][..],
+        ] {
+            let argv: Vec<String> = argv.iter().map(|s| s.to_string()).collect();
+            let r = resolve(scenario(&argv).unwrap()).unwrap();
+            let w = common::baseline::weights(&r);
+            let id = r.plant_config(&w).plant_id;
+            let (a, b) = (dir.join("a.mcap"), dir.join("b.mcap"));
+            let mut rec = Recorder::create(&a, TimeBase::VIRTUAL, None).unwrap();
+            let mut obs = SimRecorder::new(&mut rec, id, |_: &TrajectoryRow| {});
+            let ja = simulate_observed(&r, &w, &mut obs).unwrap().summary.j;
+            assert!(obs.error.is_none());
+            rec.finish().unwrap();
+            let rec = Recorder::create(&b, TimeBase::VIRTUAL, None).unwrap();
+            let mut rows = 0;
+            let mut obs = Deferred::new(rec, id, |_: &TrajectoryRow| rows += 1).unwrap();
+            let jb = simulate_observed(&r, &w, &mut obs).unwrap().summary.j;
+            obs.finish().unwrap().finish().unwrap();
+            assert_eq!(ja.to_bits(), jb.to_bits(), "{argv:?}");
+            let (ma, mb) = (read::read(&a).unwrap(), read::read(&b).unwrap());
+            let key =
+                |m: &read::Message| (m.topic.clone(), m.log_time, m.publish_time, m.data.clone());
+            let ka: Vec<_> = ma.messages.iter().map(key).collect();
+            let kb: Vec<_> = mb.messages.iter().map(key).collect();
+            assert!(
+                ka.len() > 1000 && rows > 0,
+                "{argv:?}: {} messages",
+                ka.len()
+            );
+            assert!(
+                ka == kb,
+                "{argv:?}: {} against {} messages",
+                ka.len(),
+                kb.len()
+            );
+            assert_eq!(ma.summary_counts, mb.summary_counts);
+        }
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
     #[test]
     fn five_percent_loss_completes_counts_drops_and_is_bit_identical() {
         let a = sim(&["--loss", "0.05", "--seed", "4"]);
