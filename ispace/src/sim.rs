@@ -13,7 +13,7 @@ use common::plant_core::{PlantCore, PlantSummary, TrajectoryRow};
 use common::proxy_core::{ProxyCore, ProxyCoreConfig};
 use common::rtt::{Dir, ImpairCounts, NetworkDrops, RttPairing};
 use common::scenario::{Resolved, Weights};
-use recording::observe::SimRecorder;
+use recording::deferred::Deferred;
 use recording::TimeBase;
 use shell::exit::config_err;
 use std::io::Write;
@@ -134,11 +134,12 @@ pub fn main(args: RunOptions) -> anyhow::Result<()> {
             let mut rec = crate::record::start(&mcap, &resolved, TimeBase::VIRTUAL)?;
             rec.set_layout(args.layout());
             let plant_id = resolved.plant_config(&weights).plant_id;
-            let mut obs = SimRecorder::new(&mut rec, plant_id, &mut on_row);
+            // The recording is encoded on a thread of its own, beside the run.
+            let recording =
+                |e| anyhow::Error::new(e).context(format!("recording {}", mcap.display()));
+            let mut obs = Deferred::new(rec, plant_id, &mut on_row).map_err(recording)?;
             let outcome = simulate_observed(&resolved, &weights, &mut obs)?;
-            if let Some(e) = obs.error.take() {
-                return Err(e).with_context(|| format!("recording {}", mcap.display()));
-            }
+            let rec = obs.finish().map_err(recording)?;
             let recorded = rec
                 .finish()
                 .with_context(|| format!("writing {}", mcap.display()))?;
@@ -277,6 +278,55 @@ mod tests {
             );
         }
         assert_eq!(sim(&[]).summary.j, 1.9933365901168285);
+    }
+
+    /// The recorder on a thread of its own (`recording::deferred`, what `ispace sim`
+    /// uses) writes the messages the run's thread writes with `SimRecorder`: the same
+    /// topics, times and bytes, in the same order; and a loss run (resends, drops) too.
+    #[test]
+    fn the_recorder_thread_writes_what_the_run_thread_would() {
+        use recording::{observe::SimRecorder, read, Recorder};
+        let dir = std::env::temp_dir().join(format!("ispace-sim-deferred-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        for argv in [
+            &["--path", "turn90"][..],
+            &["--loss", "0.05", "--seed", "4"][..],
+        ] {
+            let argv: Vec<String> = argv.iter().map(|s| s.to_string()).collect();
+            let r = resolve(scenario(&argv).unwrap()).unwrap();
+            let w = common::baseline::weights(&r);
+            let id = r.plant_config(&w).plant_id;
+            let (a, b) = (dir.join("a.mcap"), dir.join("b.mcap"));
+            let mut rec = Recorder::create(&a, TimeBase::VIRTUAL, None).unwrap();
+            let mut obs = SimRecorder::new(&mut rec, id, |_: &TrajectoryRow| {});
+            let ja = simulate_observed(&r, &w, &mut obs).unwrap().summary.j;
+            assert!(obs.error.is_none());
+            rec.finish().unwrap();
+            let rec = Recorder::create(&b, TimeBase::VIRTUAL, None).unwrap();
+            let mut rows = 0;
+            let mut obs = Deferred::new(rec, id, |_: &TrajectoryRow| rows += 1).unwrap();
+            let jb = simulate_observed(&r, &w, &mut obs).unwrap().summary.j;
+            obs.finish().unwrap().finish().unwrap();
+            assert_eq!(ja.to_bits(), jb.to_bits(), "{argv:?}");
+            let (ma, mb) = (read::read(&a).unwrap(), read::read(&b).unwrap());
+            let key =
+                |m: &read::Message| (m.topic.clone(), m.log_time, m.publish_time, m.data.clone());
+            let ka: Vec<_> = ma.messages.iter().map(key).collect();
+            let kb: Vec<_> = mb.messages.iter().map(key).collect();
+            assert!(
+                ka.len() > 1000 && rows > 0,
+                "{argv:?}: {} messages",
+                ka.len()
+            );
+            assert!(
+                ka == kb,
+                "{argv:?}: {} against {} messages",
+                ka.len(),
+                kb.len()
+            );
+            assert_eq!(ma.summary_counts, mb.summary_counts);
+        }
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]
