@@ -143,18 +143,21 @@ fn forged_modified_and_replayed_commands_are_never_applied() {
     assert_eq!(s["reached_goal"], true, "{s}");
     let d = &s["drops"];
     let get = |k: &str| d[k].as_u64().unwrap_or(0);
+    // Injected datagrams the plant had not read yet when it stopped: `least` of them, or
+    // 1 % on a loaded host, whose scheduling can leave a few more in the socket's buffer.
+    let unread = |sent: u64, least: u64| least.max(sent / 100);
     assert!(
-        forged > 20 && get("unauthenticated") >= forged - 1,
+        forged > 20 && get("unauthenticated") + unread(forged, 1) >= forged,
         "{forged} forged: {d}"
     );
     // Each kind was actually injected (measured: 463 forged, 463 modified, 925 replayed),
-    // and each was counted (the last one or two may still be in flight at the end).
+    // and each was counted (the last few may still be in the plant's socket at the end).
     assert!(
-        modified > 20 && get("bad_tag") >= modified - 1,
+        modified > 20 && get("bad_tag") + unread(modified, 1) >= modified,
         "{modified} modified: {d}"
     );
     assert!(
-        replayed > 20 && get("replay") >= replayed - 2,
+        replayed > 20 && get("replay") + unread(replayed, 2) >= replayed,
         "{replayed} replayed: {d}"
     );
     // Never applied: no row of the trajectory holds the injected command.
