@@ -53,21 +53,24 @@ fn plant_run(dir: &std::path::Path, name: &str, to: SocketAddr, extra: &[&str]) 
     read_json(&summary)
 }
 
-fn figures(v: &Value) -> (bool, f64, u64) {
+/// Whether the run reached the goal, its J (the summary's `j`, with the plant's weights),
+/// its commands applied and its J1 (the path-following term, printed beside J).
+fn figures(v: &Value) -> (bool, f64, u64, f64) {
     (
         v["reached_goal"].as_bool().unwrap_or(false),
-        v["j1"].as_f64().unwrap_or(f64::NAN),
+        v["j"].as_f64().unwrap_or(f64::NAN),
         v["commands_applied"].as_u64().unwrap_or(0),
+        v["j1"].as_f64().unwrap_or(f64::NAN),
     )
 }
 
 /// The legitimate plant reached the goal under attack, with J within 10 % of the run
 /// without it.
 fn check(what: &str, base: &Value, attacked: &Value, sent: u64) -> Result<(), String> {
-    let (g0, j0, c0) = figures(base);
-    let (g1, j1, c1) = figures(attacked);
+    let (g0, j0, c0, j10) = figures(base);
+    let (g1, j1, c1, j11) = figures(attacked);
     println!(
-        "{what}: without: goal {g0}, J {j0:.4}, {c0} commands; with ({sent} attack datagrams): goal {g1}, J {j1:.4}, {c1} commands"
+        "{what}: without: goal {g0}, J {j0:.4} (J1 {j10:.4}), {c0} commands; with ({sent} attack datagrams): goal {g1}, J {j1:.4} (J1 {j11:.4}), {c1} commands"
     );
     if !(g0 && g1) {
         return Err(format!("{what}: the plant did not reach the goal"));

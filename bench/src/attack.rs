@@ -118,8 +118,8 @@ pub fn run(addresses: u32) -> anyhow::Result<Vec<Row>> {
         && resets == 1;
     Ok(vec![Row::new(
         &format!(
-            "keyed plant J, a captured sample replayed from {addresses} addresses ({n} datagrams: {replays} dropped replay, {cookies} cookie replies in both runs; sessions: {opened} opened, {resets} new epoch; commands {} vs {})",
-            attacked.2, base.2
+            "keyed plant J, a captured sample replayed from {addresses} addresses ({n} datagrams: {replays} dropped replay, {cookies} cookie replies in both runs; sessions: {opened} opened, {resets} new epoch; commands {} vs {}; J1 {:.4} vs {:.4})",
+            attacked.2, base.2, attacked.3, base.3
         ),
         "goal, J within 10 %",
         format!("{:.4}", attacked.1),

@@ -17,7 +17,9 @@ use std::sync::Arc;
 use std::time::Duration;
 
 /// The plant's figures: reached the goal, J, commands applied.
-pub(crate) type Figures = (bool, f64, u64);
+/// Whether the run reached the goal, its J (the summary's `j`, with the plant's weights:
+/// the quantity judged), its commands applied and its J1 (the path-following term).
+pub(crate) type Figures = (bool, f64, u64, f64);
 
 /// The legitimate plant on `turn90` against `to`, in the stop-and-wait loop (the loop of
 /// docs/RELIABILITY.md's attack tables), with `extra` flags; its figures.
@@ -48,8 +50,9 @@ pub(crate) fn plant(
     let v = util::read_json(&summary)?;
     Ok((
         v["reached_goal"].as_bool().unwrap_or(false),
-        v["j1"].as_f64().unwrap_or(f64::NAN),
+        v["j"].as_f64().unwrap_or(f64::NAN),
         v["commands_applied"].as_u64().unwrap_or(0),
+        v["j1"].as_f64().unwrap_or(f64::NAN),
     ))
 }
 
@@ -155,8 +158,8 @@ fn row(what: &str, base: Figures, attacked: Figures, sent: u64, detail: String) 
     let ok = base.0 && attacked.0 && (attacked.1 - base.1).abs() <= 0.1 * base.1;
     Row::new(
         &format!(
-            "unkeyed plant J, {what} ({sent} datagrams; {detail}; commands {} vs {})",
-            attacked.2, base.2
+            "unkeyed plant J, {what} ({sent} datagrams; {detail}; commands {} vs {}; J1 {:.4} vs {:.4})",
+            attacked.2, base.2, attacked.3, base.3
         ),
         "goal, J within 10 %",
         format!("{:.4}", attacked.1),
