@@ -49,7 +49,24 @@ pub struct Ros2Args {
     /// multicast and is advertised; docs/ROS2.md says what that does not stop).
     #[arg(long, value_enum, default_value_t = DiscoveryRange::Subnet)]
     pub ros_discovery_range: DiscoveryRange,
+    /// SROS2 enclave: a folder of DDS-Security files under ROS 2's names
+    /// (identity_ca.cert.pem, cert.pem, key.pem unencrypted, permissions_ca.cert.pem,
+    /// governance.p7s, permissions.p7s). Needs a build with the `security` feature
+    /// (`--features ros2/security`; docs/ROS2.md says what it covers).
+    #[arg(long, value_name = "DIR")]
+    pub ros_security_enclave: Option<std::path::PathBuf>,
 }
+
+/// The files of an SROS2 enclave, under the names RustDDS reads
+/// (`DomainParticipantSecurityConfigFiles::with_ros_default_names`).
+pub const ENCLAVE_FILES: [&str; 6] = [
+    "identity_ca.cert.pem",
+    "cert.pem",
+    "key.pem",
+    "permissions_ca.cert.pem",
+    "governance.p7s",
+    "permissions.p7s",
+];
 
 /// Which DDS peers discover the node (docs/ROS2.md, "Threats on the DDS domain").
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
@@ -82,6 +99,20 @@ impl Ros2Args {
             ("--cmd-topic", &self.cmd_topic),
         ] {
             Name::parse(&absolute(&self.namespace, v)).map_err(|e| bad(flag, v, &e))?;
+        }
+        if let Some(dir) = &self.ros_security_enclave {
+            let flag = format!("--ros-security-enclave {}", dir.display());
+            if !cfg!(feature = "security") {
+                return Err(shell::exit::config_err(
+                    flag,
+                    "this build has no DDS-Security (build with --features ros2/security)",
+                ));
+            }
+            for f in ENCLAVE_FILES {
+                if !dir.join(f).is_file() {
+                    return Err(shell::exit::config_err(&flag, format!("no file {f} in it")));
+                }
+            }
         }
         Ok(())
     }
@@ -126,6 +157,34 @@ pub const ODOM_READ_QOS: QosProfile = QosProfile::subscription_default()
     .durability(Durability::Volatile)
     .history(History::KeepLast { depth: 1 });
 
+/// The participant with RustDDS's builtin DDS-Security plugins (authentication, access
+/// control, cryptography) configured from the enclave, if one is given.
+#[cfg(feature = "security")]
+fn secured(
+    p: DomainParticipantBuilder,
+    args: &Ros2Args,
+) -> Result<DomainParticipantBuilder, Ros2Error> {
+    use ros2_client::dds::rustdds::DomainParticipantSecurityConfigFiles as Files;
+    Ok(match &args.ros_security_enclave {
+        // RustDDS takes no password-encrypted identity key (SROS2's keys have none).
+        Some(dir) => p.builtin_security(Files::with_ros_default_names(dir, String::new())),
+        None => p,
+    })
+}
+
+#[cfg(not(feature = "security"))]
+fn secured(
+    p: DomainParticipantBuilder,
+    args: &Ros2Args,
+) -> Result<DomainParticipantBuilder, Ros2Error> {
+    match &args.ros_security_enclave {
+        Some(_) => Err(Ros2Error(
+            "this build has no DDS-Security (build with --features ros2/security)".into(),
+        )),
+        None => Ok(p),
+    }
+}
+
 /// A node on the domain and namespace of `args`, named `name`.
 pub struct Ros2Node {
     node: Node,
@@ -142,9 +201,10 @@ impl Ros2Node {
             DiscoveryRange::Localhost => {
                 participant.with_only_networks([IpAddr::from(Ipv4Addr::LOCALHOST)])
             }
-        }
-        .build()
-        .map_err(|e| err("creating the DDS participant", e))?;
+        };
+        let participant = secured(participant, args)?
+            .build()
+            .map_err(|e| err("creating the DDS participant", e))?;
         let context = Context::from_domain_participant(participant)
             .map_err(|e| err("creating the DDS participant", e))?;
         let node_name = NodeName::new(&args.node_namespace(), name)
