@@ -289,7 +289,7 @@ fn ten_thousand_plant_ids_from_one_address() {
     assert!(d["source_rate"].as_u64().unwrap_or(0) > 0, "{r}");
 }
 
-/// Through a 0.2 s RTT one run's J differs from the next by up to a third on this shared VM,
+/// Through a 0.2 s RTT one run's J1 differs from the next by up to a third on this shared VM,
 /// attack or not (0.079 to 0.105 in three runs without one): `n` pairs (each printed), every
 /// run reaching the goal, and the median J of the attacked runs within 10 % of the median
 /// of the runs without.
