@@ -75,177 +75,286 @@ struct Slot {
 
 /// Run one worker until its plants have all finished or `stop` is set (then they stop).
 pub(super) fn run_worker(plan: WorkerPlan, stop: Arc<AtomicBool>) -> anyhow::Result<WorkerResult> {
-    let WorkerPlan {
-        plants,
-        robot,
-        path,
-        controller,
-        socket,
-        base_id,
-        workers,
-        worker,
-        stagger,
-        start,
-    } = plan;
-    socket.set_nonblocking(true)?;
-    let fd = socket.as_raw_fd();
-    shell::mmsg::set_buffers(fd, SOCKET_BUFFER);
-    if let Err(e) = crate::stamped::enable_timestamps(&socket) {
-        tracing::debug!("SO_TIMESTAMPNS refused ({e}): no command-latency figures");
+    let mut w = Worker::new(plan)?;
+    while !w.all_done() && !stop.load(Ordering::Relaxed) {
+        w.fire_due_ticks();
+        w.end_round();
+        if w.all_done() {
+            break;
+        }
+        w.wait();
+        w.drain();
+        w.end_round();
     }
-    let now = || start.elapsed().as_secs_f64();
-    let mut slots: Vec<Slot> = plants
-        .into_iter()
-        .map(|(k, cfg)| Slot {
-            k,
-            core: PlantCore::new(cfg, robot.clone(), path.clone()),
-            offset: k as f64 * stagger,
-            started: false,
-            done: false,
-            timing: PlantTiming {
-                timer: "fleet-shared(ppoll)".into(),
-                ..PlantTiming::default()
-            },
+    Ok(w.stop_all())
+}
+
+/// One worker's state: its plants, their deadlines, the socket and its batches.
+struct Worker {
+    slots: Vec<Slot>,
+    /// Min-heap of (deadline key, slot): see [`key`].
+    heap: BinaryHeap<Reverse<(u64, usize)>>,
+    rx: RecvBatch,
+    tx: SendBatch,
+    drops: DropCounters,
+    send_errors: u64,
+    /// Plants done (finished, or never to tick again).
+    finished: usize,
+    /// Plants that ticked or received this round: they prestep once it is sent.
+    touched: Vec<usize>,
+    controller: SocketAddr,
+    /// Kept open for `fd`.
+    _socket: UdpSocket,
+    fd: RawFd,
+    start: Instant,
+    base_id: u32,
+    workers: usize,
+    worker: usize,
+}
+
+/// Heap key of a deadline: its bits (for non-negative floats, ordered as the numbers).
+fn key(t: f64) -> u64 {
+    t.max(0.0).to_bits()
+}
+
+/// Seconds since `start` (fleet time).
+fn secs_since(start: Instant) -> f64 {
+    start.elapsed().as_secs_f64()
+}
+
+impl Worker {
+    /// Set the socket up and every plant due at its offset.
+    fn new(plan: WorkerPlan) -> anyhow::Result<Self> {
+        let WorkerPlan {
+            plants,
+            robot,
+            path,
+            controller,
+            socket,
+            base_id,
+            workers,
+            worker,
+            stagger,
+            start,
+        } = plan;
+        socket.set_nonblocking(true)?;
+        let fd = socket.as_raw_fd();
+        shell::mmsg::set_buffers(fd, SOCKET_BUFFER);
+        if let Err(e) = crate::stamped::enable_timestamps(&socket) {
+            tracing::debug!("SO_TIMESTAMPNS refused ({e}): no command-latency figures");
+        }
+        let slots: Vec<Slot> = plants
+            .into_iter()
+            .map(|(k, cfg)| Slot {
+                k,
+                core: PlantCore::new(cfg, robot.clone(), path.clone()),
+                offset: k as f64 * stagger,
+                started: false,
+                done: false,
+                timing: PlantTiming {
+                    timer: "fleet-shared(ppoll)".into(),
+                    ..PlantTiming::default()
+                },
+            })
+            .collect();
+        let heap = slots
+            .iter()
+            .enumerate()
+            .map(|(i, s)| Reverse((key(s.offset), i)))
+            .collect();
+        let total = slots.len();
+        Ok(Worker {
+            slots,
+            heap,
+            rx: RecvBatch::new(BATCH),
+            tx: SendBatch::new(BATCH),
+            drops: DropCounters::new(),
+            send_errors: 0,
+            finished: 0,
+            touched: Vec::with_capacity(total),
+            controller,
+            _socket: socket,
+            fd,
+            start,
+            base_id,
+            workers,
+            worker,
         })
-        .collect();
-    // Heap keys: the deadline's bits (for non-negative floats, ordered as the numbers).
-    let key = |t: f64| t.max(0.0).to_bits();
-    let mut heap: BinaryHeap<Reverse<(u64, usize)>> = slots
-        .iter()
-        .enumerate()
-        .map(|(i, s)| Reverse((key(s.offset), i)))
-        .collect();
-    let mut rx = RecvBatch::new(BATCH);
-    let mut tx = SendBatch::new(BATCH);
-    let mut drops = DropCounters::new();
-    let mut send_errors = 0u64;
-    let mut finished = 0;
-    let total = slots.len();
-    // Plants that ticked or received this round: they prestep once it is sent.
-    let mut touched = Vec::with_capacity(total);
-    while finished < total && !stop.load(Ordering::Relaxed) {
-        // Ticks due.
-        let t = now();
-        while let Some(&Reverse((at, i))) = heap.peek() {
+    }
+
+    fn all_done(&self) -> bool {
+        self.finished >= self.slots.len()
+    }
+
+    /// Fire the ticks due now.
+    fn fire_due_ticks(&mut self) {
+        let t = secs_since(self.start);
+        while let Some(&Reverse((at, i))) = self.heap.peek() {
             if at > key(t) {
                 break;
             }
-            heap.pop();
-            let s = &mut slots[i];
-            // Each plant's own clock reading: the earlier plants of this round took time,
-            // and its sample instant (where its RTT starts) is when it is taken.
-            let mut local = (now() - s.offset).max(0.0);
-            if s.started {
-                if let Some(due) = s.core.poll_timeout() {
-                    keep_at_most(&mut s.timing.tick_late, local - due, MAX_SAMPLES);
-                    // `t - offset` may round just below the deadline that made the key
-                    // due: the tick is then exactly at the deadline (always progress).
-                    local = local.max(due);
-                }
+            self.heap.pop();
+            self.tick(i);
+        }
+    }
+
+    /// Plant `i`'s tick: queue its sensor packet and push its next deadline, or mark it
+    /// done when it has none.
+    fn tick(&mut self, i: usize) {
+        let s = &mut self.slots[i];
+        // Each plant's own clock reading: the earlier plants of this round took time,
+        // and its sample instant (where its RTT starts) is when it is taken.
+        let mut local = (secs_since(self.start) - s.offset).max(0.0);
+        if s.started {
+            if let Some(due) = s.core.poll_timeout() {
+                keep_at_most(&mut s.timing.tick_late, local - due, MAX_SAMPLES);
+                // `t - offset` may round just below the deadline that made the key
+                // due: the tick is then exactly at the deadline (always progress).
+                local = local.max(due);
             }
-            s.started = true;
-            s.core.handle_timeout(local);
-            touched.push(i);
-            queue(s, now(), controller, &mut tx, fd, &mut send_errors);
-            while s.core.poll_row().is_some() {}
-            match s.core.poll_timeout() {
-                Some(due) if s.core.finished().is_none() => {
-                    heap.push(Reverse((key(s.offset + due), i)));
-                }
-                _ => {
-                    if !s.done {
-                        s.done = true;
-                        finished += 1;
-                    }
+        }
+        s.started = true;
+        s.core.handle_timeout(local);
+        self.touched.push(i);
+        let now = secs_since(self.start);
+        queue(
+            s,
+            now,
+            self.controller,
+            &mut self.tx,
+            self.fd,
+            &mut self.send_errors,
+        );
+        while s.core.poll_row().is_some() {}
+        match s.core.poll_timeout() {
+            Some(due) if s.core.finished().is_none() => {
+                self.heap.push(Reverse((key(s.offset + due), i)));
+            }
+            _ => {
+                if !s.done {
+                    s.done = true;
+                    self.finished += 1;
                 }
             }
         }
-        flush(&mut tx, fd, &mut send_errors);
-        prestep(&mut slots, &mut touched);
-        if finished >= total {
-            break;
-        }
-        // Wait for a datagram or the next deadline.
-        let wait = heap
+    }
+
+    /// Send the round's packets, then let the plants touched prestep.
+    fn end_round(&mut self) {
+        flush(&mut self.tx, self.fd, &mut self.send_errors);
+        prestep(&mut self.slots, &mut self.touched);
+    }
+
+    /// Wait for a datagram or the next deadline.
+    fn wait(&self) {
+        let wait = self
+            .heap
             .peek()
-            .map(|Reverse((at, _))| f64::from_bits(*at) - now())
+            .map(|Reverse((at, _))| f64::from_bits(*at) - secs_since(self.start))
             .unwrap_or(MAX_WAIT)
             .clamp(0.0, MAX_WAIT);
         if wait > 0.0 {
-            wait_readable(fd, wait);
+            wait_readable(self.fd, wait);
         }
-        // Drain the socket.
+    }
+
+    /// Drain the socket, handing each datagram to its plant.
+    fn drain(&mut self) {
         loop {
-            match rx.recv(fd) {
+            match self.rx.recv(self.fd) {
                 Ok(n) => {
                     // One instant on both clocks for the whole batch: each datagram's age
                     // is measured from it (an age read later, after the batch's earlier
                     // datagrams were handled, put arrivals too early, before their
                     // samples were even taken: negative RTTs the controller rejected).
-                    let (_, t, rt) = shell::clock::receipt(start);
+                    let (_, t, rt) = shell::clock::receipt(self.start);
                     for j in 0..n {
-                        let r = rx.get(j);
-                        let Some(i) = slot_of(r.bytes, base_id, workers, worker, total) else {
-                            drops.count("unknown_plant");
-                            continue;
-                        };
-                        touched.push(i);
-                        let s = &mut slots[i];
-                        if r.from != Some(controller) {
-                            s.core.count_drop("wrong_source");
-                            continue;
-                        }
-                        // At the kernel's arrival instant, as the single plant does.
-                        let age = shell::mmsg::stamp_age(r.stamp_ns, rt);
-                        let at = shell::clock::arrival(t, rt, r.stamp_ns) - s.offset;
-                        if s.core.handle_datagram(at, r.bytes) {
-                            if let Some(a) = age {
-                                keep_at_most(&mut s.timing.cmd_latency, a, MAX_SAMPLES);
-                            }
-                            if let Some(rtt) = s.core.last_rtt() {
-                                keep_at_most(&mut s.timing.rtts, rtt, RTT_LOG_MAX);
-                            }
-                        }
-                        // A command can finish the run (the controller's done flag).
-                        queue(s, now(), controller, &mut tx, fd, &mut send_errors);
-                        while s.core.poll_row().is_some() {}
-                        if s.core.finished().is_some() && !s.done {
-                            s.done = true;
-                            finished += 1;
-                        }
+                        self.receive(j, t, rt);
                     }
-                    if n < rx.capacity() {
+                    if n < self.rx.capacity() {
                         break;
                     }
                 }
                 Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => break,
                 // ICMP errors (controller not up yet) and the like.
                 Err(_) => {
-                    drops.count("socket_error");
+                    self.drops.count("socket_error");
                     break;
                 }
             }
         }
-        flush(&mut tx, fd, &mut send_errors);
-        prestep(&mut slots, &mut touched);
     }
-    // Stop whatever still runs (the robot ends stopped), then report.
-    let t = now();
-    for s in slots.iter_mut() {
-        s.core.stop((t - s.offset).max(0.0));
-        queue(s, now(), controller, &mut tx, fd, &mut send_errors);
+
+    /// Datagram `j` of the batch received at fleet time `t` (realtime `rt`, ns).
+    fn receive(&mut self, j: usize, t: f64, rt: i128) {
+        let r = self.rx.get(j);
+        let total = self.slots.len();
+        let Some(i) = slot_of(r.bytes, self.base_id, self.workers, self.worker, total) else {
+            self.drops.count("unknown_plant");
+            return;
+        };
+        self.touched.push(i);
+        let s = &mut self.slots[i];
+        if r.from != Some(self.controller) {
+            s.core.count_drop("wrong_source");
+            return;
+        }
+        // At the kernel's arrival instant, as the single plant does.
+        let age = shell::mmsg::stamp_age(r.stamp_ns, rt);
+        let at = shell::clock::arrival(t, rt, r.stamp_ns) - s.offset;
+        if s.core.handle_datagram(at, r.bytes) {
+            if let Some(a) = age {
+                keep_at_most(&mut s.timing.cmd_latency, a, MAX_SAMPLES);
+            }
+            if let Some(rtt) = s.core.last_rtt() {
+                keep_at_most(&mut s.timing.rtts, rtt, RTT_LOG_MAX);
+            }
+        }
+        // A command can finish the run (the controller's done flag).
+        let now = secs_since(self.start);
+        queue(
+            s,
+            now,
+            self.controller,
+            &mut self.tx,
+            self.fd,
+            &mut self.send_errors,
+        );
         while s.core.poll_row().is_some() {}
+        if s.core.finished().is_some() && !s.done {
+            s.done = true;
+            self.finished += 1;
+        }
     }
-    flush(&mut tx, fd, &mut send_errors);
-    let plants = slots
-        .into_iter()
-        .map(|s| (s.k, s.core.summary(), s.timing))
-        .collect();
-    Ok(WorkerResult {
-        plants,
-        drops,
-        send_errors,
-    })
+
+    /// Stop whatever still runs (the robot ends stopped), then report.
+    fn stop_all(mut self) -> WorkerResult {
+        let t = secs_since(self.start);
+        for s in self.slots.iter_mut() {
+            s.core.stop((t - s.offset).max(0.0));
+            let now = secs_since(self.start);
+            queue(
+                s,
+                now,
+                self.controller,
+                &mut self.tx,
+                self.fd,
+                &mut self.send_errors,
+            );
+            while s.core.poll_row().is_some() {}
+        }
+        flush(&mut self.tx, self.fd, &mut self.send_errors);
+        let plants = self
+            .slots
+            .into_iter()
+            .map(|s| (s.k, s.core.summary(), s.timing))
+            .collect();
+        WorkerResult {
+            plants,
+            drops: self.drops,
+            send_errors: self.send_errors,
+        }
+    }
 }
 
 /// The slot of the plant a datagram names (plant id at bytes 6..10, little-endian), if it
