@@ -208,7 +208,7 @@ impl Fault {
     /// The datagram `bytes` from `from` as the faulty controller reads it (`None`: as it
     /// came).
     pub fn incoming(self, key: Option<&Key>, from: SocketAddr, bytes: &[u8]) -> Option<Vec<u8>> {
-        let mut st = STATE.lock().unwrap_or_else(|e| e.into_inner());
+        let mut st = lock();
         let got = auth::decode_with_cookie(key, bytes);
         let repeat = st.last_bytes == bytes;
         st.last_bytes = bytes.to_vec();
@@ -223,39 +223,45 @@ impl Fault {
             st.last_sample = Some(*s);
         }
         if self == Fault::AcceptsBadTag {
-            let k = key?;
-            if auth::decode(Some(k), bytes) != Err(DecodeError::BadTag) {
-                return None;
-            }
-            let mut b = bytes[..bytes.len() - TAG_LEN].to_vec();
-            auth::seal(k, &mut b);
-            return Some(b);
+            return resealed(key?, bytes);
         }
         let (Packet::Sensor(mut s), cookie) = got.ok()? else {
             return None;
         };
-        let id = s.header.plant_id;
-        let known = st.sessions.iter().position(|x| x.0 == id);
-        let (epoch, last, addr) = known.map_or((0, 0, None), |i| {
-            let x = st.sessions[i];
-            (x.1, x.2, x.3)
-        });
-        // As the core numbers a session: a new epoch, or a sample above the last within the
-        // largest jump.
-        let within = s.sample_seq <= last + (1 << 24);
-        if s.header.epoch > epoch || (s.header.epoch == epoch && s.sample_seq > last && within) {
-            let keep_addr = addr.or(Some(from));
-            st.sessions.retain(|x| x.0 != id);
-            if st.sessions.len() == DUE {
-                st.sessions.remove(0);
-            }
-            st.sessions
-                .push((id, s.header.epoch, s.sample_seq, keep_addr));
+        let before = st.track_session(&s, from);
+        if let Verdict::Read(read) = self.sample(&mut st, key, from, &mut s, before, repeat) {
+            return read;
         }
+        let cookie = if s.header.plant_id & SHADOW != 0 {
+            None
+        } else {
+            cookie
+        };
+        Some(sealed(key, &Packet::Sensor(s), cookie.as_ref()))
+    }
+
+    /// What this fault does with the sample `s` (from `from`; `before`: its session before
+    /// it; `repeat`: the datagram repeats the last byte for byte).
+    fn sample(
+        self,
+        st: &mut State,
+        key: Option<&Key>,
+        from: SocketAddr,
+        s: &mut SensorPacket,
+        before: Before,
+        repeat: bool,
+    ) -> Verdict {
+        let Before {
+            known,
+            epoch,
+            last,
+            addr,
+        } = before;
+        let id = s.header.plant_id;
         match self {
             Fault::EchoesSendTime => {
                 push(&mut st.send_times, (s.sample_seq, s.header.send_time_ns));
-                return None;
+                return Verdict::Read(None);
             }
             Fault::AnswersDuplicates if repeat => s.header.plant_id |= SHADOW,
             Fault::AcceptsFarJumps
@@ -263,10 +269,10 @@ impl Fault {
             {
                 s.header.plant_id |= SHADOW
             }
-            Fault::StaleEpochFirst if known.is_some() && s.header.epoch > epoch => {
+            Fault::StaleEpochFirst if known && s.header.epoch > epoch => {
                 let k = (id, s.header.epoch, s.sample_seq);
                 push(&mut st.renewed, (k, epoch));
-                return None;
+                return Verdict::Read(None);
             }
             Fault::TakesOldEpoch if key.is_some() && s.header.epoch < epoch => {
                 s.header.epoch = epoch;
@@ -279,15 +285,13 @@ impl Fault {
             }
             Fault::MigratesWithoutCookie if addr.is_some_and(|a| a != from) => {
                 // Whatever cookie it carries (another address's): the reply it gets now.
-                st.migrating = Some(s);
-                return None;
+                st.migrating = Some(*s);
+                return Verdict::Read(None);
             }
             Fault::ChecksReportedRtt if s.rtt_sample_seq != 0 => {
                 let asked = (id, s.header.epoch, s.rtt_sample_seq);
-                if !st.answers.contains(&asked) {
-                    return Some(Vec::new());
-                }
-                return None;
+                let dropped = !st.answers.contains(&asked);
+                return Verdict::Read(dropped.then(Vec::new));
             }
             Fault::IgnoresPlantId => {
                 let first = *st.first_plant_id.get_or_insert(s.header.plant_id);
@@ -304,46 +308,17 @@ impl Fault {
                 s.sample_seq = n;
             }
             Fault::NoReplayWindow => {
-                key?;
+                if key.is_none() {
+                    return Verdict::Read(None);
+                }
                 st.renumbered += 1;
                 s.header.seq = st.renumbered;
             }
-            Fault::RefusesGaps => {
-                let id = (s.header.plant_id, s.header.epoch);
-                let last = st.seen.iter().find(|a| a.0 == id).map_or(0, |a| a.1);
-                if last != 0 && s.sample_seq > last + 1 && s.sample_seq <= last + (1 << 24) {
-                    return Some(Vec::new());
-                }
-                if s.sample_seq > last {
-                    st.seen.retain(|a| a.0 != id);
-                    if st.seen.len() == DUE {
-                        st.seen.remove(0);
-                    }
-                    st.seen.push((id, s.sample_seq));
-                }
-                return None;
-            }
-            Fault::WaitsForApplied => {
-                let id = (s.header.plant_id, s.header.epoch);
-                let recent = st
-                    .answered
-                    .iter()
-                    .find(|a| a.0 == id && a.2.elapsed() < Duration::from_millis(1));
-                let applied = s.applied_sample_seq;
-                if recent.is_some_and(|a| applied != 0 && applied < a.1) {
-                    // Not handed on: the core drops it as too short.
-                    return Some(Vec::new());
-                }
-                return None;
-            }
-            _ => return None,
+            Fault::RefusesGaps => return Verdict::Read(st.refuse_gap(s)),
+            Fault::WaitsForApplied => return Verdict::Read(st.wait_for_applied(s)),
+            _ => return Verdict::Read(None),
         }
-        let cookie = if s.header.plant_id & SHADOW != 0 {
-            None
-        } else {
-            cookie
-        };
-        Some(sealed(key, &Packet::Sensor(s), cookie.as_ref()))
+        Verdict::Rewritten
     }
 
     /// Change the reply `pkt` (stamped, and sealed with `key` if there is one) in place;
@@ -354,26 +329,12 @@ impl Fault {
         }
 
         if self == Fault::MigratesWithoutCookie && proto::cookie::is_reply(pkt) {
-            // The cookie reply replaced by the answer the session would send.
-            let mut st = STATE.lock().unwrap_or_else(|e| e.into_inner());
-            if let (Some(s), Some(mut c)) = (st.migrating.take(), st.last_answer) {
-                c.header.plant_id = s.header.plant_id;
-                c.header.epoch = s.header.epoch;
-                c.header.seq += 1;
-                c.echo_sample_seq = s.sample_seq;
-                c.echo_sample_time_ns = s.sample_time_ns;
-                c.flags = 0;
-                *pkt = sealed(key, &Packet::Control(c), None);
-            }
+            migrated_answer(key, pkt);
             return None;
         }
         let mut p = auth::decode(key, pkt).ok()?;
         if let (Fault::ShortPlans, Packet::Reference(r)) = (self, &mut p) {
-            let mut plan = Plan::new(r.plan.start_ns, r.plan.spacing_ns);
-            if let Some(first) = r.plan.points().first() {
-                plan.push(*first);
-            }
-            r.plan = plan;
+            cut_plan(r);
         }
         let answer: &mut ControlPacket = match &mut p {
             Packet::Control(c) => c,
@@ -381,94 +342,10 @@ impl Fault {
             Packet::Sensor(_) => return None,
         };
         answer.header.plant_id &= !SHADOW;
-        {
-            let mut st = STATE.lock().unwrap_or_else(|e| e.into_inner());
-            let a = (
-                answer.header.plant_id,
-                answer.header.epoch,
-                answer.echo_sample_seq,
-            );
-            push(&mut st.answers, a);
-            st.last_answer = Some(*answer);
-        }
-        let mut pad = false;
-        match self {
-            Fault::PadsFirstAnswer => pad = answer.echo_sample_seq == 1,
-            Fault::StaleEpochFirst => {
-                let mut st = STATE.lock().unwrap_or_else(|e| e.into_inner());
-                let k = (
-                    answer.header.plant_id,
-                    answer.header.epoch,
-                    answer.echo_sample_seq,
-                );
-                if let Some(i) = st.renewed.iter().position(|r| r.0 == k) {
-                    answer.header.epoch = st.renewed[i].1;
-                    st.renewed.remove(i);
-                }
-            }
-            Fault::EchoesSendTime => {
-                let st = STATE.lock().unwrap_or_else(|e| e.into_inner());
-                let echo = answer.echo_sample_seq;
-                if let Some(t) = st.send_times.iter().rev().find(|t| t.0 == echo) {
-                    answer.echo_sample_time_ns = t.1;
-                }
-            }
-            Fault::DoneOnce if answer.flags & FLAG_DONE != 0 => {
-                let mut st = STATE.lock().unwrap_or_else(|e| e.into_inner());
-                let id = (answer.header.plant_id, answer.header.epoch);
-                if st.done.contains(&id) {
-                    answer.flags &= !FLAG_DONE;
-                } else {
-                    if st.done.len() == DUE {
-                        st.done.remove(0);
-                    }
-                    st.done.push(id);
-                }
-            }
-            Fault::ReplySeqRepeats => answer.header.seq = 1,
-            Fault::ZeroProcessingTime => {
-                answer.ctrl_send_ns = answer.ctrl_recv_ns;
-                answer.header.send_time_ns = answer.ctrl_recv_ns;
-            }
-            Fault::NoDone => answer.flags &= !FLAG_DONE,
-            Fault::DoneEverywhere => answer.flags |= FLAG_DONE,
-            Fault::Amplifies => {
-                let mut plan = Plan::new(0, 10_000_000);
-                for _ in 0..MAX_REFERENCE_POINTS {
-                    plan.push(ReferencePoint::new(Pose::new(0.0, 0.0, 0.0), answer.cmd));
-                }
-                p = Packet::Reference(ReferencePacket {
-                    answer: *answer,
-                    plan,
-                });
-            }
-            Fault::IgnoresPlantId => {
-                let st = STATE.lock().unwrap_or_else(|e| e.into_inner());
-                let echo = (answer.header.epoch, answer.echo_sample_seq);
-                if let Some(a) = st.plant_ids.iter().rev().find(|a| a.0 == echo) {
-                    answer.header.plant_id = a.1;
-                }
-            }
-            Fault::NoStaleCheck => {
-                let mut st = STATE.lock().unwrap_or_else(|e| e.into_inner());
-                while let Some((given, own)) = st.sample_seqs.pop_front() {
-                    if given == answer.echo_sample_seq {
-                        answer.echo_sample_seq = own;
-                        break;
-                    }
-                }
-            }
-            Fault::WaitsForApplied => {
-                let mut st = STATE.lock().unwrap_or_else(|e| e.into_inner());
-                let id = (answer.header.plant_id, answer.header.epoch);
-                st.answered.retain(|a| a.0 != id);
-                if st.answered.len() == DUE {
-                    st.answered.remove(0);
-                }
-                st.answered
-                    .push((id, answer.echo_sample_seq, Instant::now()));
-            }
-            _ => {}
+        remember_answer(answer);
+        let pad = self.change_answer(answer);
+        if self == Fault::Amplifies {
+            p = amplified(*answer);
         }
         pkt.clear();
         wire::encode(&p, pkt);
@@ -480,4 +357,218 @@ impl Fault {
         }
         None
     }
+
+    /// Change `answer` as this fault does; whether the datagram is to be padded.
+    fn change_answer(self, answer: &mut ControlPacket) -> bool {
+        match self {
+            Fault::PadsFirstAnswer => return answer.echo_sample_seq == 1,
+            Fault::StaleEpochFirst => {
+                let mut st = lock();
+                let k = (
+                    answer.header.plant_id,
+                    answer.header.epoch,
+                    answer.echo_sample_seq,
+                );
+                if let Some(i) = st.renewed.iter().position(|r| r.0 == k) {
+                    answer.header.epoch = st.renewed[i].1;
+                    st.renewed.remove(i);
+                }
+            }
+            Fault::EchoesSendTime => {
+                let st = lock();
+                let echo = answer.echo_sample_seq;
+                if let Some(t) = st.send_times.iter().rev().find(|t| t.0 == echo) {
+                    answer.echo_sample_time_ns = t.1;
+                }
+            }
+            Fault::DoneOnce if answer.flags & FLAG_DONE != 0 => lock().done_once(answer),
+            Fault::ReplySeqRepeats => answer.header.seq = 1,
+            Fault::ZeroProcessingTime => {
+                answer.ctrl_send_ns = answer.ctrl_recv_ns;
+                answer.header.send_time_ns = answer.ctrl_recv_ns;
+            }
+            Fault::NoDone => answer.flags &= !FLAG_DONE,
+            Fault::DoneEverywhere => answer.flags |= FLAG_DONE,
+            Fault::IgnoresPlantId => {
+                let st = lock();
+                let echo = (answer.header.epoch, answer.echo_sample_seq);
+                if let Some(a) = st.plant_ids.iter().rev().find(|a| a.0 == echo) {
+                    answer.header.plant_id = a.1;
+                }
+            }
+            Fault::NoStaleCheck => {
+                let mut st = lock();
+                while let Some((given, own)) = st.sample_seqs.pop_front() {
+                    if given == answer.echo_sample_seq {
+                        answer.echo_sample_seq = own;
+                        break;
+                    }
+                }
+            }
+            Fault::WaitsForApplied => lock().answered_now(answer),
+            _ => {}
+        }
+        false
+    }
+}
+
+/// What a fault does with a sample: rewritten (then sealed again and read), or read as
+/// [`Fault::incoming`] returns.
+enum Verdict {
+    Rewritten,
+    Read(Option<Vec<u8>>),
+}
+
+/// A sample's session as it was before the sample: whether there was one, its epoch,
+/// its last sample seq and its address.
+#[derive(Clone, Copy)]
+struct Before {
+    known: bool,
+    epoch: u64,
+    last: u64,
+    addr: Option<SocketAddr>,
+}
+
+fn lock() -> std::sync::MutexGuard<'static, State> {
+    STATE.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+impl State {
+    /// Number the sample's session as the core does (a new epoch, or a sample above the
+    /// last within the largest jump); the session as it was.
+    fn track_session(&mut self, s: &SensorPacket, from: SocketAddr) -> Before {
+        let id = s.header.plant_id;
+        let known = self.sessions.iter().position(|x| x.0 == id);
+        let (epoch, last, addr) = known.map_or((0, 0, None), |i| {
+            let x = self.sessions[i];
+            (x.1, x.2, x.3)
+        });
+        let within = s.sample_seq <= last + (1 << 24);
+        if s.header.epoch > epoch || (s.header.epoch == epoch && s.sample_seq > last && within) {
+            let keep_addr = addr.or(Some(from));
+            self.sessions.retain(|x| x.0 != id);
+            if self.sessions.len() == DUE {
+                self.sessions.remove(0);
+            }
+            self.sessions
+                .push((id, s.header.epoch, s.sample_seq, keep_addr));
+        }
+        Before {
+            known: known.is_some(),
+            epoch,
+            last,
+            addr,
+        }
+    }
+
+    /// [`Fault::RefusesGaps`]: a sample more than one above the last is not answered.
+    fn refuse_gap(&mut self, s: &SensorPacket) -> Option<Vec<u8>> {
+        let id = (s.header.plant_id, s.header.epoch);
+        let last = self.seen.iter().find(|a| a.0 == id).map_or(0, |a| a.1);
+        if last != 0 && s.sample_seq > last + 1 && s.sample_seq <= last + (1 << 24) {
+            return Some(Vec::new());
+        }
+        if s.sample_seq > last {
+            self.seen.retain(|a| a.0 != id);
+            if self.seen.len() == DUE {
+                self.seen.remove(0);
+            }
+            self.seen.push((id, s.sample_seq));
+        }
+        None
+    }
+
+    /// [`Fault::WaitsForApplied`]: a sample right after the last reply that reports an
+    /// older answer applied is not answered.
+    fn wait_for_applied(&self, s: &SensorPacket) -> Option<Vec<u8>> {
+        let id = (s.header.plant_id, s.header.epoch);
+        let recent = self
+            .answered
+            .iter()
+            .find(|a| a.0 == id && a.2.elapsed() < Duration::from_millis(1));
+        let applied = s.applied_sample_seq;
+        // Not handed on: the core drops it as too short.
+        recent
+            .is_some_and(|a| applied != 0 && applied < a.1)
+            .then(Vec::new)
+    }
+
+    /// [`Fault::WaitsForApplied`]: the session's last reply, and when.
+    fn answered_now(&mut self, answer: &ControlPacket) {
+        let id = (answer.header.plant_id, answer.header.epoch);
+        self.answered.retain(|a| a.0 != id);
+        if self.answered.len() == DUE {
+            self.answered.remove(0);
+        }
+        self.answered
+            .push((id, answer.echo_sample_seq, Instant::now()));
+    }
+
+    /// [`Fault::DoneOnce`]: `FLAG_DONE` cleared after a session's first answer at the goal.
+    fn done_once(&mut self, answer: &mut ControlPacket) {
+        let id = (answer.header.plant_id, answer.header.epoch);
+        if self.done.contains(&id) {
+            answer.flags &= !FLAG_DONE;
+        } else {
+            if self.done.len() == DUE {
+                self.done.remove(0);
+            }
+            self.done.push(id);
+        }
+    }
+}
+
+/// [`Fault::AcceptsBadTag`]: a datagram whose tag fails sealed again with `k`.
+fn resealed(k: &Key, bytes: &[u8]) -> Option<Vec<u8>> {
+    if auth::decode(Some(k), bytes) != Err(DecodeError::BadTag) {
+        return None;
+    }
+    let mut b = bytes[..bytes.len() - TAG_LEN].to_vec();
+    auth::seal(k, &mut b);
+    Some(b)
+}
+
+/// [`Fault::MigratesWithoutCookie`]: the cookie reply `pkt` replaced by the answer the
+/// session would send.
+fn migrated_answer(key: Option<&Key>, pkt: &mut Vec<u8>) {
+    let mut st = lock();
+    if let (Some(s), Some(mut c)) = (st.migrating.take(), st.last_answer) {
+        c.header.plant_id = s.header.plant_id;
+        c.header.epoch = s.header.epoch;
+        c.header.seq += 1;
+        c.echo_sample_seq = s.sample_seq;
+        c.echo_sample_time_ns = s.sample_time_ns;
+        c.flags = 0;
+        *pkt = sealed(key, &Packet::Control(c), None);
+    }
+}
+
+/// [`Fault::ShortPlans`]: the plan cut to its first point.
+fn cut_plan(r: &mut ReferencePacket) {
+    let mut plan = Plan::new(r.plan.start_ns, r.plan.spacing_ns);
+    if let Some(first) = r.plan.points().first() {
+        plan.push(*first);
+    }
+    r.plan = plan;
+}
+
+/// The answer remembered (for the faults that answer from the state).
+fn remember_answer(answer: &ControlPacket) {
+    let mut st = lock();
+    let a = (
+        answer.header.plant_id,
+        answer.header.epoch,
+        answer.echo_sample_seq,
+    );
+    push(&mut st.answers, a);
+    st.last_answer = Some(*answer);
+}
+
+/// [`Fault::Amplifies`]: the answer as a reference packet of the most points.
+fn amplified(answer: ControlPacket) -> Packet {
+    let mut plan = Plan::new(0, 10_000_000);
+    for _ in 0..MAX_REFERENCE_POINTS {
+        plan.push(ReferencePoint::new(Pose::new(0.0, 0.0, 0.0), answer.cmd));
+    }
+    Packet::Reference(ReferencePacket { answer, plan })
 }
