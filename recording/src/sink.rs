@@ -138,6 +138,158 @@ impl Drop for Gone {
     }
 }
 
+/// Create (truncate) `path`, never through a symbolic link planted where the recording
+/// goes (`O_NOFOLLOW`).
+fn open_new(path: &Path) -> std::io::Result<std::fs::File> {
+    use std::os::unix::fs::OpenOptionsExt;
+    std::fs::OpenOptions::new()
+        .write(true)
+        .create(true)
+        .truncate(true)
+        .custom_flags(libc::O_NOFOLLOW)
+        .open(path)
+}
+
+/// How the files are written.
+fn write_options() -> mcap::WriteOptions {
+    mcap::WriteOptions::new()
+        .profile(PROFILE)
+        .library(concat!("ispace recording ", env!("CARGO_PKG_VERSION")))
+        .compression(None)
+        // Chunks are closed here, by size and by age, not by the writer.
+        .chunk_size(None)
+        // Each chunk is built in memory and handed over in one write, not record by
+        // record (the file's bytes are staged in memory anyway).
+        .disable_seeking(true)
+}
+
+/// The writer thread: the MCAP writer over the staged file, and its open chunk.
+struct WriterLoop {
+    w: mcap::Writer<Staged>,
+    staged: Staged,
+    /// The file's name, for errors.
+    shown: String,
+    /// Messages written.
+    n: u64,
+    /// The open chunk: when its first record came, and its bytes.
+    open: Option<Instant>,
+    bytes: u64,
+    /// Records outside any chunk (metadata, attachments) not yet committed.
+    loose: bool,
+}
+
+impl WriterLoop {
+    /// Write what is queued until the queue is closed, then finish the file.
+    fn run(mut self, gone: Gone) -> Result<Written, RecordError> {
+        let (mut ops, mut data) = (Vec::with_capacity(BATCH), Vec::new());
+        loop {
+            let closed = gone.0.take(&mut ops, &mut data);
+            for op in ops.drain(..) {
+                self.write(op, &data)?;
+                if self.bytes >= CHUNK {
+                    self.commit_chunk()?;
+                }
+            }
+            if closed {
+                break;
+            }
+            if self.loose || self.open.is_some_and(|t| t.elapsed() >= CHUNK_AGE) {
+                self.commit_chunk()?;
+            }
+        }
+        self.finish()
+    }
+
+    /// Write one record (`data`: the bytes of the batch it came in).
+    fn write(&mut self, op: Op, data: &[u8]) -> Result<(), RecordError> {
+        let w = &mut self.w;
+        match op {
+            Op::Schema { id, name, data } => {
+                self.open.get_or_insert_with(Instant::now);
+                w.add_schema_with_id(id, &name, "ros2msg", data.as_bytes())?;
+            }
+            Op::Channel {
+                id,
+                schema,
+                topic,
+                metadata,
+            } => {
+                self.open.get_or_insert_with(Instant::now);
+                w.add_channel_with_id(id, schema, &topic, "cdr", &metadata)?;
+            }
+            Op::Message {
+                channel,
+                sequence,
+                log_time,
+                publish_time,
+                start,
+                len,
+            } => {
+                self.open.get_or_insert_with(Instant::now);
+                let data = &data[start..start + len];
+                let header = mcap::records::MessageHeader {
+                    channel_id: channel,
+                    sequence,
+                    log_time,
+                    publish_time,
+                };
+                w.write_to_known_channel(&header, data)?;
+                self.n += 1;
+                self.bytes += len as u64;
+            }
+            Op::Metadata { name, map } => {
+                self.loose = true;
+                w.write_metadata(&mcap::records::Metadata {
+                    name,
+                    metadata: map,
+                })?;
+            }
+            Op::Attachment {
+                name,
+                media_type,
+                log_time,
+                data,
+            } => {
+                self.loose = true;
+                w.attach(&mcap::Attachment {
+                    log_time,
+                    create_time: log_time,
+                    name,
+                    media_type,
+                    data: data.into(),
+                })?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Close the open chunk and commit it to the file.
+    fn commit_chunk(&mut self) -> Result<(), RecordError> {
+        self.w.flush()?;
+        let shown = &self.shown;
+        self.staged
+            .lock()
+            .commit(true)
+            .map_err(|e| RecordError::Io(shown.clone(), e))?;
+        (self.open, self.bytes, self.loose) = (None, 0, false);
+        Ok(())
+    }
+
+    /// Write the summary and commit the rest of the file.
+    fn finish(&mut self) -> Result<Written, RecordError> {
+        self.w.finish()?;
+        let mut stage = self.staged.lock();
+        let shown = &self.shown;
+        stage
+            .commit(false)
+            .map_err(|e| RecordError::Io(shown.clone(), e))?;
+        Ok(Written {
+            messages: self.n,
+            bytes: stage.committed(),
+        })
+    }
+}
+
 /// An MCAP file being written on its own thread.
 pub struct McapSink {
     shared: Arc<Shared>,
@@ -149,127 +301,27 @@ impl McapSink {
     /// Create (truncate) `path` and start its writer thread.
     pub fn create(path: &Path) -> Result<Self, RecordError> {
         let shown = path.display().to_string();
-        // Never through a symbolic link planted where the recording goes (`O_NOFOLLOW`).
-        let file = {
-            use std::os::unix::fs::OpenOptionsExt;
-            std::fs::OpenOptions::new()
-                .write(true)
-                .create(true)
-                .truncate(true)
-                .custom_flags(libc::O_NOFOLLOW)
-                .open(path)
-        }
-        .map_err(|e| RecordError::Io(shown.clone(), e))?;
+        let file = open_new(path).map_err(|e| RecordError::Io(shown.clone(), e))?;
         let staged = Staged::new(file);
-        let opts = mcap::WriteOptions::new()
-            .profile(PROFILE)
-            .library(concat!("ispace recording ", env!("CARGO_PKG_VERSION")))
-            .compression(None)
-            // Chunks are closed here, by size and by age, not by the writer.
-            .chunk_size(None)
-            // Each chunk is built in memory and handed over in one write, not record by
-            // record (the file's bytes are staged in memory anyway).
-            .disable_seeking(true);
-        let mut w = opts.create(staged.clone())?;
-        let io = |e| RecordError::Io(shown.clone(), e);
-        staged.lock().commit(true).map_err(io)?;
+        let w = write_options().create(staged.clone())?;
+        staged
+            .lock()
+            .commit(true)
+            .map_err(|e| RecordError::Io(shown.clone(), e))?;
         let shared = Arc::new(Shared::default());
         let gone = Gone(shared.clone());
+        let writer = WriterLoop {
+            w,
+            staged,
+            shown,
+            n: 0,
+            open: None,
+            bytes: 0,
+            loose: false,
+        };
         let thread = std::thread::Builder::new()
             .name("mcap-writer".into())
-            .spawn(move || -> Result<Written, RecordError> {
-                let gone = gone;
-                let io = |e| RecordError::Io(shown.clone(), e);
-                let mut n = 0u64;
-                // The open chunk: when its first record came, and its bytes.
-                let mut open: Option<Instant> = None;
-                let mut bytes = 0u64;
-                // Records outside any chunk (metadata, attachments) not yet committed.
-                let mut loose = false;
-                let (mut ops, mut data) = (Vec::with_capacity(BATCH), Vec::new());
-                loop {
-                    let closed = gone.0.take(&mut ops, &mut data);
-                    for op in ops.drain(..) {
-                        match op {
-                            Op::Schema { id, name, data } => {
-                                open.get_or_insert_with(Instant::now);
-                                w.add_schema_with_id(id, &name, "ros2msg", data.as_bytes())?;
-                            }
-                            Op::Channel {
-                                id,
-                                schema,
-                                topic,
-                                metadata,
-                            } => {
-                                open.get_or_insert_with(Instant::now);
-                                w.add_channel_with_id(id, schema, &topic, "cdr", &metadata)?;
-                            }
-                            Op::Message {
-                                channel,
-                                sequence,
-                                log_time,
-                                publish_time,
-                                start,
-                                len,
-                            } => {
-                                open.get_or_insert_with(Instant::now);
-                                let data = &data[start..start + len];
-                                let header = mcap::records::MessageHeader {
-                                    channel_id: channel,
-                                    sequence,
-                                    log_time,
-                                    publish_time,
-                                };
-                                w.write_to_known_channel(&header, data)?;
-                                n += 1;
-                                bytes += len as u64;
-                            }
-                            Op::Metadata { name, map } => {
-                                loose = true;
-                                w.write_metadata(&mcap::records::Metadata {
-                                    name,
-                                    metadata: map,
-                                })?;
-                            }
-                            Op::Attachment {
-                                name,
-                                media_type,
-                                log_time,
-                                data,
-                            } => {
-                                loose = true;
-                                w.attach(&mcap::Attachment {
-                                    log_time,
-                                    create_time: log_time,
-                                    name,
-                                    media_type,
-                                    data: data.into(),
-                                })?;
-                            }
-                        }
-                        if bytes >= CHUNK {
-                            w.flush()?;
-                            staged.lock().commit(true).map_err(io)?;
-                            (open, bytes, loose) = (None, 0, false);
-                        }
-                    }
-                    if closed {
-                        break;
-                    }
-                    if loose || open.is_some_and(|t| t.elapsed() >= CHUNK_AGE) {
-                        w.flush()?;
-                        staged.lock().commit(true).map_err(io)?;
-                        (open, bytes, loose) = (None, 0, false);
-                    }
-                }
-                w.finish()?;
-                let mut stage = staged.lock();
-                stage.commit(false).map_err(io)?;
-                Ok(Written {
-                    messages: n,
-                    bytes: stage.committed(),
-                })
-            })
+            .spawn(move || writer.run(gone))
             .map_err(|e| RecordError::Io("mcap writer thread".into(), e))?;
         Ok(Self {
             shared,
