@@ -59,7 +59,40 @@ fn delay_clock_offset(up_sends: &[u64], delays: &[DelayRecord]) -> Option<i128> 
     diffs.get(diffs.len() / 2).copied()
 }
 
+/// A message of the merged file: log time, publish time, kind, plant id, bytes.
+type OutMsg = (u64, u64, Kind, u32, Vec<u8>);
+
+/// Datagram ends keyed by direction, plant and header sequence number.
+type PacketKey = (u8, u32, u64);
+
 fn merge_impl(inputs: &[&Path], out: &Path, delays: &[DelayRecord]) -> Result<Merged, RecordError> {
+    let (messages, scenario) = read_all(inputs)?;
+    let (sent, received) = packet_ends(&messages)?;
+    let mut merged = Merged::default();
+    let mut out_msgs: Vec<OutMsg> = messages
+        .into_iter()
+        .filter_map(|m| {
+            let (kind, id) = m.kind?;
+            Some((m.log_time, m.publish_time, kind, id, m.data))
+        })
+        .collect();
+    join_packets(&sent, received, &mut out_msgs, &mut merged)?;
+    add_delays(&sent, delays, &mut out_msgs, &mut merged)?;
+    // Log-time order; the sort is stable, so equal times keep file order.
+    out_msgs.sort_by_key(|m| m.0);
+    let mut rec = Recorder::create(out, TimeBase::VIRTUAL, None)?;
+    if let Some(s) = scenario {
+        rec.scenario(&s)?;
+    }
+    for (log, publish, kind, id, data) in out_msgs {
+        rec.raw(kind, id, log, publish, &data)?;
+    }
+    merged.summary = rec.finish()?;
+    Ok(merged)
+}
+
+/// The messages of `inputs`, file after file, and the first file's scenario.
+fn read_all(inputs: &[&Path]) -> Result<(Vec<Message>, Option<String>), RecordError> {
     let mut messages: Vec<Message> = Vec::new();
     let mut scenario = None;
     for p in inputs {
@@ -73,10 +106,16 @@ fn merge_impl(inputs: &[&Path], out: &Path, delays: &[DelayRecord]) -> Result<Me
         }
         messages.extend(r.messages);
     }
-    // Both ends of each datagram, keyed by direction, plant and header sequence number.
-    let mut sent: HashMap<(u8, u32, u64), u64> = HashMap::new();
+    Ok((messages, scenario))
+}
+
+/// Both ends of each datagram: the send instants by key, and the receptions in file order.
+fn packet_ends(
+    messages: &[Message],
+) -> Result<(HashMap<PacketKey, u64>, Vec<PacketEvent>), RecordError> {
+    let mut sent: HashMap<PacketKey, u64> = HashMap::new();
     let mut received: Vec<PacketEvent> = Vec::new();
-    for m in &messages {
+    for m in messages {
         if matches!(m.kind, Some((Kind::PacketEvents, _))) {
             let e: PacketEvent = cdr::decode(&m.data)?;
             if e.event == 0 {
@@ -86,14 +125,17 @@ fn merge_impl(inputs: &[&Path], out: &Path, delays: &[DelayRecord]) -> Result<Me
             }
         }
     }
-    let mut merged = Merged::default();
-    let mut out_msgs: Vec<(u64, u64, Kind, u32, Vec<u8>)> = messages
-        .into_iter()
-        .filter_map(|m| {
-            let (kind, id) = m.kind?;
-            Some((m.log_time, m.publish_time, kind, id, m.data))
-        })
-        .collect();
+    Ok((sent, received))
+}
+
+/// One [`Kind::Packets`] message per datagram received whose send is known; the counts of
+/// the datagrams with one end only.
+fn join_packets(
+    sent: &HashMap<PacketKey, u64>,
+    received: Vec<PacketEvent>,
+    out_msgs: &mut Vec<OutMsg>,
+    merged: &mut Merged,
+) -> Result<(), RecordError> {
     let mut answered = std::collections::HashSet::new();
     for e in received {
         let key = (e.direction, e.plant_id, e.seq);
@@ -114,6 +156,17 @@ fn merge_impl(inputs: &[&Path], out: &Path, delays: &[DelayRecord]) -> Result<Me
         }
     }
     merged.sent_only = sent.keys().filter(|k| !answered.contains(*k)).count() as u64;
+    Ok(())
+}
+
+/// The network's applied delays on the files' time line, on the channel of the files' one
+/// plant (none when the offset is unknown or there are several plants).
+fn add_delays(
+    sent: &HashMap<PacketKey, u64>,
+    delays: &[DelayRecord],
+    out_msgs: &mut Vec<OutMsg>,
+    merged: &mut Merged,
+) -> Result<(), RecordError> {
     let plants: std::collections::BTreeSet<u32> = sent.keys().map(|k| k.1).collect();
     let mut up_sends: Vec<u64> = sent
         .iter()
@@ -140,15 +193,5 @@ fn merge_impl(inputs: &[&Path], out: &Path, delays: &[DelayRecord]) -> Result<Me
             merged.delays += 1;
         }
     }
-    // Log-time order; the sort is stable, so equal times keep file order.
-    out_msgs.sort_by_key(|m| m.0);
-    let mut rec = Recorder::create(out, TimeBase::VIRTUAL, None)?;
-    if let Some(s) = scenario {
-        rec.scenario(&s)?;
-    }
-    for (log, publish, kind, id, data) in out_msgs {
-        rec.raw(kind, id, log, publish, &data)?;
-    }
-    merged.summary = rec.finish()?;
-    Ok(merged)
+    Ok(())
 }
