@@ -177,102 +177,33 @@ async fn orchestrate(args: &RunOptions, resolved: &Resolved, out: &FsPath) -> an
     let [plant_mcap, controller_mcap] = crate::record::PARTS.map(|p| out.join(p));
     let _ = std::fs::remove_file(&proxy_json);
 
-    // Every child reads the same scenario file; each gets only its own I/O flags.
-    let with_scenario = |io: &[String]| -> Vec<String> {
-        let mut a = vec!["--scenario".to_string(), scenario_file.clone()];
-        a.extend(io.iter().cloned());
-        a
-    };
     let mut controller = spawn::start(
         "controller",
-        &with_scenario(&[
-            "--listen".into(),
-            "127.0.0.1:0".into(),
-            "--report-json".into(),
-            s(&controller_json),
-            "--mcap".into(),
-            s(&controller_mcap),
-        ]),
+        &with_scenario(
+            &scenario_file,
+            &[
+                "--listen".into(),
+                "127.0.0.1:0".into(),
+                "--report-json".into(),
+                s(&controller_json),
+                "--mcap".into(),
+                s(&controller_mcap),
+            ],
+        ),
     )?;
     let ctrl_addr = controller.listening().await?;
 
-    let mut proxy: Option<Proc> = None;
-    let mut target = ctrl_addr;
-    if scenario.network.is_impaired() {
-        let mut p = spawn::start(
-            "netem-proxy",
-            &with_scenario(&[
-                "--listen".into(),
-                "127.0.0.1:0".into(),
-                "--upstream".into(),
-                ctrl_addr.to_string(),
-                "--record".into(),
-                s(&delays_csv),
-                "--report-json".into(),
-                s(&proxy_json),
-            ]),
-        )?;
-        target = match p.listening().await {
-            Ok(a) => a,
-            Err(e) => {
-                let _ = controller.terminate(Duration::from_secs(2)).await;
-                return Err(e);
-            }
-        };
-        proxy = Some(p);
-    }
+    let (mut proxy, target) = if scenario.network.is_impaired() {
+        let files = (delays_csv.as_path(), proxy_json.as_path());
+        let (p, a) = start_proxy(&scenario_file, ctrl_addr, files, &mut controller).await?;
+        (Some(p), a)
+    } else {
+        (None, ctrl_addr)
+    };
 
-    let mut plant_io: Vec<String> = Vec::new();
-    if let Some(a) = args.live {
-        plant_io.extend(["--live".into(), a.to_string()]);
-        for o in &args.live_origin {
-            plant_io.extend(["--live-origin".into(), o.clone()]);
-        }
-    }
-    let plant_args = with_scenario(
-        &[
-            plant_io,
-            vec![
-                "--controller".into(),
-                target.to_string(),
-                "--bind".into(),
-                "127.0.0.1:0".into(),
-                "--csv".into(),
-                s(&csv),
-                "--summary-json".into(),
-                s(&plant_json),
-                "--progress".into(),
-                "0.25".into(),
-                "--mcap".into(),
-                s(&plant_mcap),
-            ],
-        ]
-        .concat(),
-    );
-    let mut plant = spawn::start("plant", &plant_args)?;
-    let mut progress = Progress::new();
-    let shutdown = shell::signal::shutdown();
-    tokio::pin!(shutdown);
-    let mut interrupted = false;
-    loop {
-        tokio::select! {
-            line = plant.lines.next_line() => match line {
-                Ok(Some(l)) => if !args.quiet { progress.handle_line(&l) },
-                _ => break,
-            },
-            _ = &mut shutdown, if !interrupted => {
-                interrupted = true;
-                if let Some(pid) = plant.child.id() {
-                    // SAFETY: kill(2) on our own child.
-                    unsafe { libc::kill(pid as libc::pid_t, libc::SIGINT); }
-                }
-            }
-        }
-    }
-    let plant_status = plant.child.wait().await?;
-    if !args.quiet {
-        progress.finish();
-    }
+    let plant_io = plant_io(args, target, &csv, &plant_json, &plant_mcap);
+    let mut plant = spawn::start("plant", &with_scenario(&scenario_file, &plant_io))?;
+    let (plant_status, interrupted) = follow_plant(args, &mut plant).await?;
     if let Some(p) = proxy.as_mut() {
         p.terminate(Duration::from_secs(5)).await?;
     }
@@ -305,6 +236,107 @@ async fn orchestrate(args: &RunOptions, resolved: &Resolved, out: &FsPath) -> an
         )
     };
     crate::report::finish(args, resolved, out, report, None)
+}
+
+/// The proxy in front of the controller at `upstream`, writing its delays and its report
+/// to `files`, and its address; the controller stopped if the proxy does not come up.
+async fn start_proxy(
+    scenario_file: &str,
+    upstream: std::net::SocketAddr,
+    (delays_csv, proxy_json): (&FsPath, &FsPath),
+    controller: &mut Proc,
+) -> anyhow::Result<(Proc, std::net::SocketAddr)> {
+    let io = [
+        "--listen".into(),
+        "127.0.0.1:0".into(),
+        "--upstream".into(),
+        upstream.to_string(),
+        "--record".into(),
+        s(delays_csv),
+        "--report-json".into(),
+        s(proxy_json),
+    ];
+    let mut p = spawn::start("netem-proxy", &with_scenario(scenario_file, &io))?;
+    match p.listening().await {
+        Ok(a) => Ok((p, a)),
+        Err(e) => {
+            let _ = controller.terminate(Duration::from_secs(2)).await;
+            Err(e)
+        }
+    }
+}
+
+/// A child's arguments: every child reads the same scenario file; each gets only its own
+/// I/O flags.
+fn with_scenario(scenario_file: &str, io: &[String]) -> Vec<String> {
+    let mut a = vec!["--scenario".to_string(), scenario_file.to_string()];
+    a.extend(io.iter().cloned());
+    a
+}
+
+/// The plant's I/O flags: its controller (or proxy) at `target`, its output files, the
+/// live view.
+fn plant_io(
+    args: &RunOptions,
+    target: std::net::SocketAddr,
+    csv: &FsPath,
+    plant_json: &FsPath,
+    plant_mcap: &FsPath,
+) -> Vec<String> {
+    let mut io: Vec<String> = Vec::new();
+    if let Some(a) = args.live {
+        io.extend(["--live".into(), a.to_string()]);
+        for o in &args.live_origin {
+            io.extend(["--live-origin".into(), o.clone()]);
+        }
+    }
+    io.extend([
+        "--controller".into(),
+        target.to_string(),
+        "--bind".into(),
+        "127.0.0.1:0".into(),
+        "--csv".into(),
+        s(csv),
+        "--summary-json".into(),
+        s(plant_json),
+        "--progress".into(),
+        "0.25".into(),
+        "--mcap".into(),
+        s(plant_mcap),
+    ]);
+    io
+}
+
+/// Show the plant's progress until it exits, passing the first shutdown signal on to it
+/// (SIGINT); its exit status, and whether it was interrupted.
+async fn follow_plant(
+    args: &RunOptions,
+    plant: &mut Proc,
+) -> anyhow::Result<(std::process::ExitStatus, bool)> {
+    let mut progress = Progress::new();
+    let shutdown = shell::signal::shutdown();
+    tokio::pin!(shutdown);
+    let mut interrupted = false;
+    loop {
+        tokio::select! {
+            line = plant.lines.next_line() => match line {
+                Ok(Some(l)) => if !args.quiet { progress.handle_line(&l) },
+                _ => break,
+            },
+            _ = &mut shutdown, if !interrupted => {
+                interrupted = true;
+                if let Some(pid) = plant.child.id() {
+                    // SAFETY: kill(2) on our own child.
+                    unsafe { libc::kill(pid as libc::pid_t, libc::SIGINT); }
+                }
+            }
+        }
+    }
+    let plant_status = plant.child.wait().await?;
+    if !args.quiet {
+        progress.finish();
+    }
+    Ok((plant_status, interrupted))
 }
 
 /// A child's report file, typed.
