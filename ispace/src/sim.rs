@@ -87,33 +87,13 @@ pub fn simulate_observed(
 }
 
 pub fn main(args: RunOptions) -> anyhow::Result<()> {
-    if let Some(a) = args.live {
-        return Err(config_err(
-            format!("--live {a}"),
-            "ispace run only (a virtual-time run is over before a viewer connects)",
-        ));
-    }
-    if let Some(o) = args.live_origin.first() {
-        return Err(config_err(
-            format!("--live-origin {o}"),
-            "ispace run only (a virtual-time run has no live view)",
-        ));
-    }
+    refuse_live(&args)?;
     let (resolved, out) = args.prepare("-sim")?;
     let weights = common::baseline::weights(&resolved);
     shell::sanity::warn(&resolved.scenario.plant, &resolved.network_config());
     let svg = args.writes(Output::Svg);
     let csv_path = out.join("trajectory.csv");
-    let mut csv = match args.writes(Output::Csv) {
-        true => Some(std::io::BufWriter::new(
-            shell::out::create(&csv_path)
-                .with_context(|| format!("creating {}", csv_path.display()))?,
-        )),
-        false => None,
-    };
-    if let Some(c) = csv.as_mut() {
-        writeln!(c, "{}", TrajectoryRow::CSV_HEADER)?;
-    }
+    let mut csv = open_csv(&args, &csv_path)?;
     // The plot's points, as the CSV's text gives them.
     let mut traj: Vec<[f64; 2]> = Vec::new();
     let mut write_err = None;
@@ -161,22 +141,7 @@ pub fn main(args: RunOptions) -> anyhow::Result<()> {
         wall_s,
         ..
     } = outcome;
-    let n = &resolved.scenario.network;
-    // The simulated proxy's counts, keyed as netem-proxy's report keys them: with
-    // impairments, or a law that lost datagrams (`law_loss`).
-    let lost = net_drops.iter().any(|d| d.total() > 0);
-    let network = (!n.up.is_none() || !n.down.is_none() || lost).then(|| {
-        let dir = |i: usize| NetworkDir {
-            dropped: net_drops[i].clone(),
-            duplicated: net_counts[i].duplicated,
-            corrupted: net_counts[i].corrupted,
-            fifo_held: net_counts[i].fifo_held,
-        };
-        NetworkPart {
-            up: dir(0),
-            down: dir(1),
-        }
-    });
+    let network = network_part(&resolved.scenario.network, &net_drops, &net_counts);
     let report = RunReport {
         controller: ControllerPart::Core(controller),
         network,
@@ -192,6 +157,60 @@ pub fn main(args: RunOptions) -> anyhow::Result<()> {
         )
     };
     crate::report::finish(&args, &resolved, &out, report, svg.then_some(traj))
+}
+
+/// `--live` and `--live-origin` refused: a virtual-time run has no live view.
+fn refuse_live(args: &RunOptions) -> anyhow::Result<()> {
+    if let Some(a) = args.live {
+        return Err(config_err(
+            format!("--live {a}"),
+            "ispace run only (a virtual-time run is over before a viewer connects)",
+        ));
+    }
+    if let Some(o) = args.live_origin.first() {
+        return Err(config_err(
+            format!("--live-origin {o}"),
+            "ispace run only (a virtual-time run has no live view)",
+        ));
+    }
+    Ok(())
+}
+
+/// `trajectory.csv` at `path`, its header written, when the run writes it.
+fn open_csv(
+    args: &RunOptions,
+    path: &std::path::Path,
+) -> anyhow::Result<Option<std::io::BufWriter<std::fs::File>>> {
+    if !args.writes(Output::Csv) {
+        return Ok(None);
+    }
+    let mut c = std::io::BufWriter::new(
+        shell::out::create(path).with_context(|| format!("creating {}", path.display()))?,
+    );
+    writeln!(c, "{}", TrajectoryRow::CSV_HEADER)?;
+    Ok(Some(c))
+}
+
+/// The simulated proxy's counts, keyed as netem-proxy's report keys them: with
+/// impairments (`n`), or a law that lost datagrams (`law_loss`).
+fn network_part(
+    n: &common::scenario::NetworkSettings,
+    net_drops: &[NetworkDrops; 2],
+    net_counts: &[ImpairCounts; 2],
+) -> Option<NetworkPart> {
+    let lost = net_drops.iter().any(|d| d.total() > 0);
+    (!n.up.is_none() || !n.down.is_none() || lost).then(|| {
+        let dir = |i: usize| NetworkDir {
+            dropped: net_drops[i].clone(),
+            duplicated: net_counts[i].duplicated,
+            corrupted: net_counts[i].corrupted,
+            fifo_held: net_counts[i].fifo_held,
+        };
+        NetworkPart {
+            up: dir(0),
+            down: dir(1),
+        }
+    })
 }
 
 #[cfg(test)]
