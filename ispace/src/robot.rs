@@ -62,7 +62,8 @@ impl Shared {
     }
 }
 
-pub fn main(o: RobotOptions) -> anyhow::Result<()> {
+/// Refuse a missing transport or a rate out of bounds.
+fn check(o: &RobotOptions) -> anyhow::Result<()> {
     if !o.ros2 {
         return Err(config_err(
             "ispace robot",
@@ -75,6 +76,38 @@ pub fn main(o: RobotOptions) -> anyhow::Result<()> {
             "expected 0 < rate <= 1000 per second",
         ));
     }
+    Ok(())
+}
+
+/// The `--cmd-log` file, its header written.
+fn open_cmd_log(o: &RobotOptions) -> anyhow::Result<Option<Box<dyn Write + Send>>> {
+    let Some(p) = &o.cmd_log else {
+        return Ok(None);
+    };
+    let mut f = std::io::BufWriter::new(
+        shell::out::create(p).map_err(|e| config_err(format!("--cmd-log {}", p.display()), e))?,
+    );
+    writeln!(f, "t,v,omega")?;
+    Ok(Some(Box::new(f)))
+}
+
+/// A command on `cmd_vel`: it lands now (the model is integrated to now under the old
+/// one), logged with its Unix arrival time.
+fn on_command(shared: &Mutex<Shared>, cmd: Command) {
+    let mut s = shared.lock().unwrap_or_else(|e| e.into_inner());
+    let now = s.advance();
+    s.robot.set_command(now, cmd);
+    if let Some(w) = s.log.as_mut() {
+        let unix = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0.0, |d| d.as_secs_f64());
+        let _ = writeln!(w, "{unix:.6},{},{}", cmd.v, cmd.omega);
+        let _ = w.flush();
+    }
+}
+
+pub fn main(o: RobotOptions) -> anyhow::Result<()> {
+    check(&o)?;
     o.ros.validate()?;
     let args = ScenarioArgs {
         scenario: o.scenario.clone(),
@@ -85,17 +118,7 @@ pub fn main(o: RobotOptions) -> anyhow::Result<()> {
     let resolved = args.resolve_endpoint()?;
     let camera = resolved.noise_seed().map(CameraNoise::ispace);
     let robot = SimulatedUgv::new(resolved.robot.clone(), resolved.path.start_pose(), camera);
-    let log: Option<Box<dyn Write + Send>> = match &o.cmd_log {
-        Some(p) => {
-            let mut f = std::io::BufWriter::new(
-                shell::out::create(p)
-                    .map_err(|e| config_err(format!("--cmd-log {}", p.display()), e))?,
-            );
-            writeln!(f, "t,v,omega")?;
-            Some(Box::new(f))
-        }
-        None => None,
-    };
+    let log = open_cmd_log(&o)?;
 
     let mut node = Ros2Node::new(&o.ros, "ispace_robot")?;
     let odom = node.odom_publisher()?;
@@ -107,19 +130,7 @@ pub fn main(o: RobotOptions) -> anyhow::Result<()> {
     }));
     let on_cmd = shared.clone();
     let listener = node.cmd_subscription()?.listen(
-        move |cmd: Command| {
-            let mut s = on_cmd.lock().unwrap_or_else(|e| e.into_inner());
-            // The command lands now: the model is integrated to now under the old one.
-            let now = s.advance();
-            s.robot.set_command(now, cmd);
-            if let Some(w) = s.log.as_mut() {
-                let unix = std::time::SystemTime::now()
-                    .duration_since(std::time::UNIX_EPOCH)
-                    .map_or(0.0, |d| d.as_secs_f64());
-                let _ = writeln!(w, "{unix:.6},{},{}", cmd.v, cmd.omega);
-                let _ = w.flush();
-            }
-        },
+        move |cmd: Command| on_command(&on_cmd, cmd),
         || tracing::warn!("a command that does not decode"),
     );
 
