@@ -216,7 +216,20 @@ impl Worker {
         s.started = true;
         s.core.handle_timeout(local);
         self.touched.push(i);
+        self.send_queued(i);
+        let s = &self.slots[i];
+        match s.core.poll_timeout() {
+            Some(due) if s.core.finished().is_none() => {
+                self.heap.push(Reverse((key(s.offset + due), i)));
+            }
+            _ => self.mark_done(i),
+        }
+    }
+
+    /// Plant `i`'s queued packets stamped and batched for sending; its rows consumed.
+    fn send_queued(&mut self, i: usize) {
         let now = secs_since(self.start);
+        let s = &mut self.slots[i];
         queue(
             s,
             now,
@@ -226,16 +239,14 @@ impl Worker {
             &mut self.send_errors,
         );
         while s.core.poll_row().is_some() {}
-        match s.core.poll_timeout() {
-            Some(due) if s.core.finished().is_none() => {
-                self.heap.push(Reverse((key(s.offset + due), i)));
-            }
-            _ => {
-                if !s.done {
-                    s.done = true;
-                    self.finished += 1;
-                }
-            }
+    }
+
+    /// Plant `i` has finished: counted once.
+    fn mark_done(&mut self, i: usize) {
+        let s = &mut self.slots[i];
+        if !s.done {
+            s.done = true;
+            self.finished += 1;
         }
     }
 
@@ -311,37 +322,19 @@ impl Worker {
             }
         }
         // A command can finish the run (the controller's done flag).
-        let now = secs_since(self.start);
-        queue(
-            s,
-            now,
-            self.controller,
-            &mut self.tx,
-            self.fd,
-            &mut self.send_errors,
-        );
-        while s.core.poll_row().is_some() {}
-        if s.core.finished().is_some() && !s.done {
-            s.done = true;
-            self.finished += 1;
+        self.send_queued(i);
+        if self.slots[i].core.finished().is_some() {
+            self.mark_done(i);
         }
     }
 
     /// Stop whatever still runs (the robot ends stopped), then report.
     fn stop_all(mut self) -> WorkerResult {
         let t = secs_since(self.start);
-        for s in self.slots.iter_mut() {
+        for i in 0..self.slots.len() {
+            let s = &mut self.slots[i];
             s.core.stop((t - s.offset).max(0.0));
-            let now = secs_since(self.start);
-            queue(
-                s,
-                now,
-                self.controller,
-                &mut self.tx,
-                self.fd,
-                &mut self.send_errors,
-            );
-            while s.core.poll_row().is_some() {}
+            self.send_queued(i);
         }
         flush(&mut self.tx, self.fd, &mut self.send_errors);
         let plants = self
