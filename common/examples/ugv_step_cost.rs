@@ -4,8 +4,8 @@
 //!
 //! `cargo run --release -p common --example ugv_step_cost`
 
-use common::geom::{Command, Pose};
 use common::ugv::{Ugv, UgvParams};
+use proto::geom::{Command, Pose};
 use std::time::Instant;
 
 fn main() {

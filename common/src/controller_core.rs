@@ -14,16 +14,14 @@
 //! middleware then shapes the tracker's command (the GSM's GS: its speed for `tau_hat`),
 //! and the reply echoes the sample's sequence number and time with the controller's receive
 //! and send times (both `now` here; the I/O layer writes the real send instant as the
-//! datagram leaves, [`crate::auth::stamp_send`], so `ctrl_send_ns - ctrl_recv_ns` is the
+//! datagram leaves, [`proto::auth::stamp_send`], so `ctrl_send_ns - ctrl_recv_ns` is the
 //! controller's own time). Without a key a plant is identified by its source address and plant
 //! id, and a new epoch from the same plant resets its session. With a key a session is the
 //! plant id's, its replay window the (plant id, epoch)'s, and no session is opened, reset or
 //! moved to a new address before the sender shows a cookie for that address
-//! (`docs/PROTOCOL.md` §20, [`crate::cookie`]). Duplicated or older samples are dropped as
+//! (`docs/PROTOCOL.md` §20, [`proto::cookie`]). Duplicated or older samples are dropped as
 //! stale.
 
-use crate::drops::DropCounters;
-use crate::geom::{Command, Pose};
 use crate::gsm::GsmConfig;
 use crate::middleware::{Middleware, MiddlewareSpec, Sample};
 use crate::path::Path;
@@ -32,8 +30,10 @@ use crate::tracker::{
     PpParams, PurePursuit, QcParams, QuadraticCurve, Tracker, VectorPursuit, VpParams,
 };
 use crate::ugv::DiffDrive;
-use crate::wire::secs_to_ns;
-use crate::wire::{
+use proto::drops::DropCounters;
+use proto::geom::{Command, Pose};
+use proto::wire::secs_to_ns;
+use proto::wire::{
     self, ControlPacket, Header, Packet, Plan, ReferencePacket, SensorPacket, FLAG_DONE,
 };
 use std::collections::{HashMap, VecDeque};
@@ -114,7 +114,7 @@ pub struct ControllerCounters {
     /// holding fewer sessions than the source holding the most.
     pub sessions_displaced: u64,
     /// Keyed: cookie replies sent (a sample that would open a session, start an epoch or
-    /// move a session, from an address not yet shown live; `crate::cookie`), and sessions
+    /// move a session, from an address not yet shown live; `proto::cookie`), and sessions
     /// moved to a validated new address.
     pub cookie_replies: u64,
     pub migrations: u64,
@@ -129,7 +129,7 @@ struct Session<A> {
     last_rtt_seq: u64,
     last_seen: f64,
     tx_seq: u64,
-    window: crate::auth::ReplayWindow,
+    window: proto::auth::ReplayWindow,
     tracker: Box<dyn Tracker>,
     middleware: Box<dyn Middleware>,
     /// The predictions not yet checked, oldest first: sample seq, sample instant (s),
@@ -181,7 +181,7 @@ pub struct ControllerCore<A> {
     /// Keyed: the highest epoch of a validated session per plant id, kept after eviction
     /// (at most [`EPOCHS_KEPT`] plant ids).
     epochs: HashMap<u32, u64>,
-    cookie_secret: Option<crate::cookie::CookieSecret>,
+    cookie_secret: Option<proto::cookie::CookieSecret>,
     /// The last datagram belonged to a session that exists ([`Self::last_in_session`]).
     last_in_session: bool,
     /// Unkeyed: the sessions (address, plant id) of each source ([`Self::set_source_of`]),
@@ -202,7 +202,7 @@ pub struct ControllerCore<A> {
     /// [`Self::poll_decision`] takes it.
     decided: Option<Decision>,
     /// With a key: packets sealed/opened, a replay window per session, epochs only rise.
-    key: Option<Arc<crate::auth::Key>>,
+    key: Option<Arc<proto::auth::Key>>,
     /// First header `seq` of a new session's replies, minus one (see [`Self::set_seq_base`]).
     seq_base: u64,
     prediction_errors: Reservoir,
@@ -240,22 +240,22 @@ impl<A: Clone + Eq + Hash> ControllerCore<A> {
         &self.prediction_errors
     }
 
-    /// Authenticate every packet with `key` (see [`crate::auth`]). Sensor packets then pass
+    /// Authenticate every packet with `key` (see [`proto::auth`]). Sensor packets then pass
     /// a per-session replay window, and a session accepts only a higher epoch than its own.
     /// A session is then keyed by its plant id, its replay window by (plant id, epoch), and
     /// no session is opened, reset to a new epoch or moved to a new address before the
-    /// sender shows a cookie for that address (`crate::cookie`; the secret is derived from
+    /// sender shows a cookie for that address (`proto::cookie`; the secret is derived from
     /// the key unless [`Self::set_cookie_secret`] gives one).
-    pub fn set_key(&mut self, key: Arc<crate::auth::Key>) {
+    pub fn set_key(&mut self, key: Arc<proto::auth::Key>) {
         if self.cookie_secret.is_none() {
-            self.cookie_secret = Some(crate::cookie::CookieSecret::derived(&key));
+            self.cookie_secret = Some(proto::cookie::CookieSecret::derived(&key));
         }
         self.key = Some(key);
     }
 
     /// The secret cookies are made with (the binary draws one at random at start, so a
     /// restarted controller honours none of its predecessor's cookies).
-    pub fn set_cookie_secret(&mut self, secret: crate::cookie::CookieSecret) {
+    pub fn set_cookie_secret(&mut self, secret: proto::cookie::CookieSecret) {
         self.cookie_secret = Some(secret);
     }
 
@@ -288,7 +288,7 @@ impl<A: Clone + Eq + Hash> ControllerCore<A> {
     /// passes e.g. its start time in ns, so its replies are not taken for replays of its
     /// predecessor's by a plant's replay window.
     pub fn set_seq_base(&mut self, base: u64) {
-        self.seq_base = base.min(crate::wire::bounds::MAX_SEQ / 2);
+        self.seq_base = base.min(proto::wire::bounds::MAX_SEQ / 2);
     }
 
     pub fn config(&self) -> &ControllerConfig {
@@ -399,7 +399,7 @@ impl<A: Clone + Eq + Hash> ControllerCore<A> {
         self.last_in_session = false;
         self.to_charge = None;
         self.decided = None;
-        let (sensor, cookie) = match crate::auth::decode_with_cookie(self.key.as_deref(), bytes) {
+        let (sensor, cookie) = match proto::auth::decode_with_cookie(self.key.as_deref(), bytes) {
             Ok((Packet::Sensor(s), cookie)) => (s, cookie),
             Ok((Packet::Control(_) | Packet::Reference(_), _)) => {
                 return self.counters.drops.count("wrong_kind")
@@ -506,7 +506,7 @@ impl<A: Clone + Eq + Hash> ControllerCore<A> {
         now: f64,
         from: &A,
         sensor: &SensorPacket,
-        cookie: Option<&crate::cookie::Cookie>,
+        cookie: Option<&proto::cookie::Cookie>,
     ) -> Result<(Option<A>, u32), Option<&'static str>> {
         let (pid, epoch) = (sensor.header.plant_id, sensor.header.epoch);
         let key = (None, pid);
@@ -537,14 +537,14 @@ impl<A: Clone + Eq + Hash> ControllerCore<A> {
             return Err(Some("no_cookie_secret"));
         };
         if !cookie.is_some_and(|c| secret.check(now, from, pid, epoch, c)) {
-            let reply = crate::cookie::CookieReply {
+            let reply = proto::cookie::CookieReply {
                 plant_id: pid,
                 epoch,
                 echo_sample_seq: sensor.sample_seq,
                 cookie: secret.cookie(now, from, pid, epoch),
             };
             if let Some(k) = &self.key {
-                let bytes = crate::cookie::reply(k, &reply, secs_to_ns(now));
+                let bytes = proto::cookie::reply(k, &reply, secs_to_ns(now));
                 self.tx.push_back((from.clone(), bytes));
                 self.counters.cookie_replies += 1;
             }
@@ -605,7 +605,7 @@ fn new_session<A>(addr: A, epoch: u64, cfg: &ControllerConfig, seq_base: u64) ->
         last_rtt_seq: 0,
         last_seen: 0.0,
         tx_seq: seq_base,
-        window: crate::auth::ReplayWindow::new(),
+        window: proto::auth::ReplayWindow::new(),
         tracker: cfg.tracker.build(),
         middleware: cfg.middleware.build(&cfg.gsm, &cfg.path),
         predictions: VecDeque::new(),
@@ -676,7 +676,7 @@ fn answer_to(sensor: &SensorPacket, decision: &Decision, seq: u64, now_ns: u64) 
 /// address's `validation` allows: the answer without its plan if only that fits
 /// (`plans_withheld`), `None` if not even that.
 fn reply_bytes(
-    key: Option<&crate::auth::Key>,
+    key: Option<&proto::auth::Key>,
     validation: &AddressValidation,
     counters: &mut ControllerCounters,
     answer: ControlPacket,
@@ -705,11 +705,11 @@ fn reply_bytes(
 }
 
 /// `p` encoded, and sealed with `key` if there is one.
-fn sealed(key: Option<&crate::auth::Key>, p: &Packet) -> Vec<u8> {
+fn sealed(key: Option<&proto::auth::Key>, p: &Packet) -> Vec<u8> {
     let mut buf = Vec::with_capacity(wire::MAX_DATAGRAM);
     wire::encode(p, &mut buf);
     if let Some(k) = key {
-        crate::auth::seal(k, &mut buf);
+        proto::auth::seal(k, &mut buf);
     }
     buf
 }

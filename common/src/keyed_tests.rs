@@ -1,8 +1,8 @@
 //! The cores with a key, end to end: the authentication and cookie rules of the wire
 //! contract (`proto::auth`, `proto::cookie`) as the plant and the controller apply them.
 
-use crate::auth::{open, Key, AUTH_VERSION, TAG_LEN};
-use crate::wire::{Packet, PROTOCOL_VERSION};
+use proto::auth::{open, Key, AUTH_VERSION, TAG_LEN};
+use proto::wire::{Packet, PROTOCOL_VERSION};
 
 fn key() -> Key {
     Key::new(b"0123456789abcdef0123456789abcdef").unwrap()
@@ -42,7 +42,7 @@ fn keyed_cores() {
     assert_eq!(plant.counters().cookies, 1);
     plant.handle_timeout(plant.poll_timeout().unwrap());
     let s1 = plant.poll_transmit().unwrap();
-    assert_eq!(s1.len(), s0.len() + crate::cookie::COOKIE_LEN);
+    assert_eq!(s1.len(), s0.len() + proto::cookie::COOKIE_LEN);
     ctrl.handle_datagram(0.011, 0, &s1);
     let (_, r1) = ctrl.poll_transmit().unwrap();
     assert!(matches!(open(&k, &r1), Ok(Packet::Control(c)) if c.header.seq == 1001));

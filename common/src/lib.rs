@@ -40,7 +40,3 @@ pub mod sim;
 pub mod stats;
 pub mod tracker;
 pub mod ugv;
-
-// The wire contract lives in its own crate (`proto`), which every other crate of the
-// workspace imports directly; the cores here name its modules under `crate::`.
-pub use proto::{auth, cookie, drops, geom, wire};

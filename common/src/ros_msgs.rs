@@ -5,7 +5,7 @@
 //! recorder and the ROS 2 bridge; with their conversion to and from the runtime's planar
 //! [`geom::Pose`] and [`Command`] (`x`, `y`, yaw; `linear.x`, `angular.z`).
 
-use crate::geom::{self, Command};
+use proto::geom::{self, Command};
 use serde::de::{Error as _, SeqAccess, Visitor};
 use serde::ser::SerializeTuple;
 use serde::{Deserialize, Deserializer, Serialize, Serializer};

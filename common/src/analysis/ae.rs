@@ -34,12 +34,12 @@
 
 pub use crate::analysis::ae_fit::{fit_dmax_beta, DmaxBeta};
 use crate::analysis::ae_lag::{advance, Lag, Speeds};
-use crate::geom::Pose;
 use crate::path::{Path, Segment};
 use crate::tracker::{
     PpParams, PurePursuit, QcParams, QuadraticCurve, Tracker, TrackerOutput, VectorPursuit,
     VpParams,
 };
+use proto::geom::Pose;
 use serde::Serialize;
 use std::f64::consts::{FRAC_PI_2, TAU};
 
@@ -265,7 +265,7 @@ fn state(w: World, r_path: f64) -> [f64; 2] {
     let (x, y, phi) = w;
     [
         x.hypot(y) - r_path,
-        crate::geom::wrap_angle(phi - y.atan2(x) - FRAC_PI_2),
+        proto::geom::wrap_angle(phi - y.atan2(x) - FRAC_PI_2),
     ]
 }
 

@@ -69,8 +69,8 @@ pub fn sensitivity(v: f64, tau: f64, kappa: f64, dj: f64) -> Sensitivity {
 /// integrated every 1 ms. To leading order in `u = v tau kappa` both are `u^3 / (6 kappa^2)`;
 /// they part at larger `u`, where the closed form's geometry is an approximation.
 pub fn simulated_cost(params: &crate::ugv::UgvParams, v: f64, tau: f64, kappa: f64) -> f64 {
-    use crate::geom::{Command, Pose};
     use crate::path::{Path, Segment};
+    use proto::geom::{Command, Pose};
     if !valid(v, tau, kappa) {
         return f64::NAN;
     }

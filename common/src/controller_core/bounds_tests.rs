@@ -1,9 +1,9 @@
 //! Bounded work per datagram: a reported RTT beyond [`super::RTT_CEILING`] is taken at it.
 
 use super::{ControllerCore, RTT_CEILING};
-use crate::geom::{Command, Pose};
 use crate::path::Path;
-use crate::wire::{self, Header, Packet, SensorPacket};
+use proto::geom::{Command, Pose};
+use proto::wire::{self, Header, Packet, SensorPacket};
 
 fn sample(k: u64, rtt: f64) -> Vec<u8> {
     let s = SensorPacket {
@@ -49,7 +49,7 @@ fn a_huge_reported_rtt_is_taken_at_the_ceiling() {
 }
 
 fn first_sample(plant_id: u32) -> Vec<u8> {
-    let mut s = crate::wire::decode(&sample(1, 0.0)).unwrap();
+    let mut s = proto::wire::decode(&sample(1, 0.0)).unwrap();
     if let Packet::Sensor(p) = &mut s {
         p.header.plant_id = plant_id;
     }

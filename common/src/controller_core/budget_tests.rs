@@ -2,9 +2,9 @@
 //! billed by the caller), the sessions of a source and its rate outside them.
 
 use super::{ControllerCore, Limits};
-use crate::geom::{Command, Pose};
 use crate::path::Path;
-use crate::wire::{self, Header, Packet, SensorPacket};
+use proto::geom::{Command, Pose};
+use proto::wire::{self, Header, Packet, SensorPacket};
 
 fn sample(plant_id: u32, k: u64) -> Vec<u8> {
     let s = SensorPacket {

@@ -3,12 +3,12 @@
 //! validated address, older epochs refused after eviction.
 
 use super::ControllerCore;
-use crate::auth::{open, Key};
-use crate::cookie::{self, CookieSecret, COOKIE_REPLY_LEN};
 use crate::path::Path;
 use crate::plant_core::{PlantConfig, PlantCore};
 use crate::ugv::UgvParams;
-use crate::wire::Packet;
+use proto::auth::{open, Key};
+use proto::cookie::{self, CookieSecret, COOKIE_REPLY_LEN};
+use proto::wire::Packet;
 use std::sync::Arc;
 
 fn key() -> Arc<Key> {
@@ -173,7 +173,7 @@ fn replays_keep_no_session_alive_and_old_epochs_stay_refused() {
     assert!(!p.handle_datagram(t, &forged));
     assert_eq!(p.counters().drops.get("bad_tag"), 1);
     assert!(matches!(
-        crate::auth::decode(Some(&key()), &sent[0]),
+        proto::auth::decode(Some(&key()), &sent[0]),
         Ok(Packet::Sensor(_))
     ));
 }

@@ -8,9 +8,9 @@
 //! curvature for the turn rate.
 
 use super::Gsm;
-use crate::geom::{Command, Pose};
 use crate::path::Path;
 use crate::tracker::TrackerOutput;
+use proto::geom::{Command, Pose};
 
 /// Path curvature is sampled this often along the look-ahead window (m).
 pub const SAMPLE_STEP: f64 = 0.01;

@@ -12,7 +12,7 @@
 //! At `omega = 0` this is the straight line `x + v tau cos(phi)`; no division by
 //! `omega` remains. Units: metres, radians, seconds; heading counter-clockwise from +x.
 
-use crate::geom::{Command, Pose};
+use proto::geom::{Command, Pose};
 
 /// `|u|` below which [`sinc`] uses its Taylor series instead of `sin(u)/u`.
 /// At `u = 1e-3` the first omitted term `u^8/362880` is ~3e-30 (far below `f64` epsilon)

@@ -24,8 +24,8 @@ mod tests;
 use std::fmt;
 use std::sync::Arc;
 
-use crate::geom::{Command, Pose};
 use crate::tracker::TrackerOutput;
+use proto::geom::{Command, Pose};
 
 pub use fp::fp_predict;
 pub use gs::{j_a_hat, k_new_bisection};

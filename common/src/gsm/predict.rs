@@ -21,8 +21,8 @@
 //! The model then captures the motor lag the unicycle FP ignores: the wheel speeds
 //! converge towards the held command's with the PI loop's dynamics.
 
-use crate::geom::{Command, Pose};
 use crate::ugv::{DiffDrive, Ugv, UgvParams};
+use proto::geom::{Command, Pose};
 
 /// Reconstruct the robot's state from a sensor packet (see the module doc).
 pub fn reconstruct(params: &UgvParams, pose: Pose, measured: Command) -> Ugv {

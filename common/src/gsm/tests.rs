@@ -2,8 +2,8 @@
 //! [`Gsm`] pipeline (NTE -> FP -> tracker -> GS).
 
 use super::*;
-use crate::geom::{Command, Pose};
 use crate::tracker::TrackerOutput;
+use proto::geom::{Command, Pose};
 
 fn out(v: f64, curvature: f64) -> TrackerOutput {
     TrackerOutput {

@@ -11,7 +11,7 @@
 //! ones after the applied sample; [`predict_through`] (`crate::gsm::predict`, beside the
 //! prediction it generalises) is the model over a schedule.
 
-use crate::geom::Command;
+use proto::geom::Command;
 use std::collections::VecDeque;
 
 /// Commands remembered: 10 s of samples at 10 ms, more than any round trip a plant waits.
@@ -68,9 +68,9 @@ pub use crate::gsm::predict::predict_through;
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::geom::Pose;
     use crate::gsm::predict::model_predict;
     use crate::ugv::{Ugv, UgvParams};
+    use proto::geom::Pose;
 
     #[test]
     fn without_commands_in_flight_it_is_the_model_prediction() {

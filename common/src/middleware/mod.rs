@@ -62,13 +62,13 @@ mod stream_tests;
 #[cfg(test)]
 mod tests;
 
-use crate::geom::{Command, Pose};
 use crate::gsm::GsmConfig;
 use crate::path::Path;
 use crate::plant_core::LoopMode;
 use crate::tracker::{Tracker, TrackerOutput};
 use crate::ugv::UgvParams;
-use crate::wire::Plan;
+use proto::geom::{Command, Pose};
+use proto::wire::Plan;
 use std::sync::Arc;
 
 /// What a middleware sees of one sensor sample.

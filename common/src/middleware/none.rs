@@ -5,7 +5,7 @@
 use super::registry::{applies_on_arrival, Compensator};
 use super::MiddlewareSpec;
 use super::{Middleware, Sample};
-use crate::geom::{Command, Pose};
+use proto::geom::{Command, Pose};
 use crate::gsm::{GsmConfig, Nte};
 use crate::path::Path;
 use crate::tracker::TrackerOutput;

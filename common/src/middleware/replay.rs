@@ -16,7 +16,7 @@
 use super::inflight::{predict_through, InFlight};
 use super::registry::{applies_on_arrival, Compensator};
 use super::{Middleware, MiddlewareSpec, Sample};
-use crate::geom::{Command, Pose};
+use proto::geom::{Command, Pose};
 use crate::gsm::predict::model_predict;
 use crate::gsm::{GsmConfig, Nte};
 use crate::path::Path;

@@ -30,7 +30,7 @@
 
 use super::registry::Compensator;
 use super::{Middleware, MiddlewareSpec, Sample};
-use crate::geom::{Command, Pose};
+use proto::geom::{Command, Pose};
 use crate::gsm::predict::reconstruct;
 use crate::gsm::{GsmConfig, Nte};
 use crate::path::Path;
@@ -38,8 +38,8 @@ use crate::plant_core::PlantMode;
 use crate::tracker::kanayama::PlanTracker;
 use crate::tracker::{Tracker, TrackerOutput};
 use crate::ugv::{Ugv, UgvParams};
-use crate::wire::bounds::{MAX_PLAN_SPACING_NS, MIN_PLAN_SPACING_NS};
-use crate::wire::{Plan, ReferencePoint, MAX_REFERENCE_POINTS};
+use proto::wire::bounds::{MAX_PLAN_SPACING_NS, MIN_PLAN_SPACING_NS};
+use proto::wire::{Plan, ReferencePoint, MAX_REFERENCE_POINTS};
 use std::collections::VecDeque;
 use std::sync::Arc;
 
@@ -169,7 +169,7 @@ impl Middleware for Stream {
         } else {
             ((tau / t).round() as u64).min(last)
         };
-        let spacing_ns = crate::wire::secs_to_ns(m as f64 * t) as u32;
+        let spacing_ns = proto::wire::secs_to_ns(m as f64 * t) as u32;
         let mut plan = Plan::new(0, spacing_ns);
         let mut ugv = reconstruct(&self.robot, s.pose, s.measured);
         let mut held = self.held(s.applied_seq).copied();

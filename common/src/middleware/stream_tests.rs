@@ -11,7 +11,7 @@ use crate::plant_core::{PlantConfig, PlantCore};
 use crate::sim::{run_loop, Dir};
 use crate::tracker::kanayama::PlanTracker;
 use crate::tracker::QcParams;
-use crate::wire::ReferencePoint;
+use proto::wire::ReferencePoint;
 
 const T: f64 = 0.01;
 
@@ -98,7 +98,7 @@ fn the_plan_is_the_trackers_closed_loop_on_the_model() {
     mw.handle_rtt(0.9);
     let (_, _, long) = plan_for(&mut *mw, &mut *tracker, &path, &at_rest(&path, 2, 0.0, 0));
     assert_eq!(long.spacing_ns, 40_000_000);
-    assert!(long.len() <= crate::wire::MAX_REFERENCE_POINTS && long.end_s() >= 2.0);
+    assert!(long.len() <= proto::wire::MAX_REFERENCE_POINTS && long.end_s() >= 2.0);
 }
 
 #[test]

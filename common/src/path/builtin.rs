@@ -3,7 +3,7 @@
 //! Tables in `docs/PATHS.md`.
 
 use super::{Path, PathError, Segment};
-use crate::geom::Pose;
+use proto::geom::Pose;
 use std::f64::consts::{FRAC_PI_2, PI};
 
 /// Names accepted by [`Path::builtin`].

@@ -27,8 +27,8 @@ mod tests;
 
 pub use builtin::{builtin_names, halfcircle, HALFCIRCLE_RADIUS, ISPACE_SEGMENTS};
 
-use crate::geom::{wrap_angle, Pose};
 use piece::{Exit, Geometry, Piece};
+use proto::geom::{wrap_angle, Pose};
 
 /// Limits that reject absurd paths (from files or code).
 pub mod limits {

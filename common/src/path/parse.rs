@@ -5,7 +5,7 @@
 //! a one-line [`PathError::Parse`] naming the line and/or field.
 
 use super::{limits, Path, PathError, Segment};
-use crate::geom::Pose;
+use proto::geom::Pose;
 use serde::Deserialize;
 use toml::Spanned;
 

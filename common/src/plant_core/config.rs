@@ -33,8 +33,8 @@ pub struct PlantConfig {
     pub mode: PlantMode,
     /// When the plant samples: after each answer (stop-and-wait) or every period.
     pub loop_mode: LoopMode,
-    /// Shared key: authenticate every packet (see [`crate::auth`]); `None` = plain.
-    pub key: Option<std::sync::Arc<crate::auth::Key>>,
+    /// Shared key: authenticate every packet (see [`proto::auth`]); `None` = plain.
+    pub key: Option<std::sync::Arc<proto::auth::Key>>,
 }
 
 /// What the plant does with each reply it accepts.

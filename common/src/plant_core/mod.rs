@@ -36,8 +36,8 @@ mod rtt_estimator;
 mod session;
 mod simulated;
 
-pub use crate::wire::secs_to_ns;
 pub use config::{LoopMode, PlantConfig, PlantMode, DEFAULT_WEIGHTS};
+pub use proto::wire::secs_to_ns;
 pub use record::{
     Finish, FinishReason, PlantCounters, PlantSummary, TrajectoryRow, RTT_SAMPLE_KEPT,
 };

@@ -5,10 +5,10 @@
 
 use super::tests::{answer_to, encoded as bytes, sensor};
 use super::*;
-use crate::geom::{Command, Pose};
 use crate::path::Path;
 use crate::ugv::UgvParams;
-use crate::wire::{Packet, Plan, ReferencePacket, ReferencePoint, SensorPacket};
+use proto::geom::{Command, Pose};
+use proto::wire::{Packet, Plan, ReferencePacket, ReferencePoint, SensorPacket};
 
 fn plant(track: bool, watchdog: f64) -> PlantCore {
     let cfg = PlantConfig {
@@ -190,7 +190,7 @@ fn a_reference_packet_with_flag_done_ends_the_run_and_drops_its_plan() {
     let start = p.path().start_pose();
     let s = run_until(&mut p, 0.0).unwrap();
     let done = bytes(&Packet::Reference(ReferencePacket {
-        answer: answer_to(&s, Command::new(0.1, 0.0), crate::wire::FLAG_DONE),
+        answer: answer_to(&s, Command::new(0.1, 0.0), proto::wire::FLAG_DONE),
         plan: arc(start, 0.3, 0.0, 2.0),
     }));
     assert!(p.handle_datagram(0.1, &done));

@@ -1,9 +1,9 @@
 //! What a plant session reports: a trajectory row per tick, how the run ended, its
 //! counters, and the run's summary (`plant --summary-json`).
 
-use crate::drops::DropCounters;
-use crate::geom::{Command, Pose};
 use crate::reservoir::Reservoir;
+use proto::drops::DropCounters;
+use proto::geom::{Command, Pose};
 
 /// One trajectory row, logged at every sampling tick: the robot's pose as well as it is
 /// known ([`super::Robot::pose`]: the ground truth of a simulation).
@@ -83,7 +83,7 @@ pub struct PlantCounters {
     /// Plans ([`PlantConfig::track_plans`](super::PlantConfig)) run past their last point
     /// (the robot then stops).
     pub plan_ends: u64,
-    /// Cookie replies taken (a keyed controller's address check, `crate::cookie`).
+    /// Cookie replies taken (a keyed controller's address check, `proto::cookie`).
     pub cookies: u64,
     /// Datagrams handed to the session ([`super::PlantSession::handle_datagram`]), and
     /// those it took as a command. Each of the others is a cookie or a drop with its

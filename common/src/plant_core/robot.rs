@@ -18,7 +18,7 @@
 //!
 //! Such a robot is one more implementation of this trait; the session does not change.
 
-use crate::geom::{Command, Pose};
+use proto::geom::{Command, Pose};
 
 /// The robot a plant session drives. Times are seconds on the session's clock (the `now`
 /// of its `handle_*` calls, non-decreasing).

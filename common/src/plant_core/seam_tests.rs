@@ -4,9 +4,9 @@
 
 use super::tests::sensor;
 use super::*;
-use crate::geom::{Command, Pose};
 use crate::path::Path;
-use crate::wire::{Packet, SensorPacket, FLAG_DONE};
+use proto::geom::{Command, Pose};
+use proto::wire::{Packet, SensorPacket, FLAG_DONE};
 
 /// Wheel radius and half track of the test robot's wheel speeds (m).
 const R: f64 = 0.1;

@@ -7,13 +7,13 @@ use super::{
     Finish, FinishReason, LoopMode, PlantConfig, PlantCounters, PlantMode, PlantSummary, Robot,
     RttEstimator, TrajectoryRow, RTT_SAMPLE_KEPT,
 };
-use crate::auth::{Key, ReplayWindow};
 use crate::cost::CostAccumulator;
-use crate::geom::Command;
 use crate::path::Path;
 use crate::reservoir::Reservoir;
 use crate::tracker::kanayama::PlanTracker;
-use crate::wire::{self, secs_to_ns, Header, Packet, Plan, SensorPacket, FLAG_DONE};
+use proto::auth::{Key, ReplayWindow};
+use proto::geom::Command;
+use proto::wire::{self, secs_to_ns, Header, Packet, Plan, SensorPacket, FLAG_DONE};
 use std::collections::VecDeque;
 use std::sync::Arc;
 
@@ -71,13 +71,13 @@ pub struct PlantSession<R> {
     /// The plan being tracked ([`PlantMode::TrackPlans`]), anchored on its sample.
     plan: Option<PlanTracker>,
     /// The controller's cookie, sent with every sample until a command arrives
-    /// ([`crate::cookie`]).
-    cookie: Option<crate::cookie::Cookie>,
+    /// ([`proto::cookie`]).
+    cookie: Option<proto::cookie::Cookie>,
 }
 
 impl<R: Robot> PlantSession<R> {
     /// A session at time 0 of `robot` following `path`. With `cfg.key` every packet is
-    /// authenticated (see [`crate::auth`]) and commands also pass a replay window on their
+    /// authenticated (see [`proto::auth`]) and commands also pass a replay window on their
     /// header `seq`.
     pub fn with_robot(cfg: PlantConfig, robot: R, path: Path) -> Self {
         let auth = cfg.key.clone().map(|k| (k, ReplayWindow::new()));
@@ -326,7 +326,7 @@ impl<R: Robot> PlantSession<R> {
         let mut buf = Vec::with_capacity(wire::MAX_DATAGRAM);
         wire::encode(&packet, &mut buf);
         if let Some((key, _)) = &self.auth {
-            crate::auth::seal_with_cookie(key, self.cookie.as_ref(), &mut buf);
+            proto::auth::seal_with_cookie(key, self.cookie.as_ref(), &mut buf);
         }
         self.tx.push_back(buf);
         let sent = Sent {
@@ -366,9 +366,9 @@ impl<R: Robot> PlantSession<R> {
     fn take_datagram(&mut self, now: f64, bytes: &[u8]) -> bool {
         self.advance_to(now);
         let key = self.auth.as_ref().map(|(k, _)| &**k);
-        if crate::cookie::is_reply(bytes) {
+        if proto::cookie::is_reply(bytes) {
             let (id, epoch, last) = (self.cfg.plant_id, self.cfg.epoch, self.next_sample_seq - 1);
-            return match crate::cookie::plant_accept(key, bytes, id, epoch, last) {
+            return match proto::cookie::plant_accept(key, bytes, id, epoch, last) {
                 Ok(c) => {
                     // The sample it answers is sent again, with the cookie, at the next tick.
                     self.cookie = Some(c);
@@ -379,7 +379,7 @@ impl<R: Robot> PlantSession<R> {
                 Err(reason) => self.drop(reason),
             };
         }
-        let (ctrl, plan) = match crate::auth::decode(key, bytes) {
+        let (ctrl, plan) = match proto::auth::decode(key, bytes) {
             Ok(Packet::Control(c)) => (c, None),
             Ok(Packet::Reference(r)) => (
                 r.answer,

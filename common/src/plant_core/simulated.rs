@@ -5,9 +5,9 @@
 //! constructor [`PlantCore::new`] that puts it behind a session.
 
 use super::{PlantConfig, PlantCore, PlantSession, Robot};
-use crate::geom::{Command, Pose};
 use crate::path::Path;
 use crate::ugv::{CameraNoise, DiffDrive, OdometryDrift, Prestep, Ugv, UgvParams};
+use proto::geom::{Command, Pose};
 
 /// A simulated UGV: its time is the session's to drive (see [`Robot`]).
 #[derive(Debug, Clone)]

@@ -2,10 +2,10 @@
 //! forged commands, the end of a run, prestepping while idle.
 
 use super::*;
-use crate::geom::Command;
 use crate::path::Path;
 use crate::ugv::UgvParams;
-use crate::wire::{self, ControlPacket, Header, Packet, SensorPacket};
+use proto::geom::Command;
+use proto::wire::{self, ControlPacket, Header, Packet, SensorPacket};
 
 fn plant() -> PlantCore {
     PlantCore::new(
@@ -183,7 +183,7 @@ fn an_arrival_before_the_cores_clock_lands_at_it_with_a_non_negative_rtt() {
     let s2 = sensor(&p.poll_transmit().unwrap());
     assert_eq!(s2.rtt_sample_seq, s1.sample_seq);
     assert_eq!(s2.last_rtt_s, 0.0);
-    assert!(crate::wire::decode(&{
+    assert!(proto::wire::decode(&{
         let mut b = Vec::new();
         wire::encode(&Packet::Sensor(s2), &mut b);
         b

@@ -1,6 +1,6 @@
 //! Why the network dropped a datagram ([`DropReason`]) and the per-reason counters of one
 //! direction ([`NetworkDrops`]), shared by netem-proxy's report and the virtual-time
-//! simulator. Not to be confused with [`crate::drops::DropCounters`]: those count the
+//! simulator. Not to be confused with [`proto::drops::DropCounters`]: those count the
 //! inputs the plant and the controller reject (`bad_magic`, `stale`, ...), these the
 //! datagrams the network between them lost.
 

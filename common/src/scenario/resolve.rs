@@ -3,12 +3,12 @@
 //! nothing here touches the file system.
 
 use super::{RobotSource, Scenario, ScenarioError, TrackerName};
-use crate::auth::Key;
 use crate::controller_core::{ControllerConfig, TrackerKind};
 use crate::path::Path;
 use crate::plant_core::PlantConfig;
 use crate::rtt::{DirImpairments, Impairments, RttModel, RttSpec, SplitPolicy};
 use crate::ugv::{DiffDrive, UgvParams};
+use proto::auth::Key;
 use std::sync::Arc;
 
 /// What a reader of files returns: the file's bytes, or why it could not be read.

@@ -7,12 +7,12 @@
 //! the position errors saturated at [`KanayamaGains::max_error`].
 //!
 //! The plant runs it at its own period on a plan of the `stream` middleware
-//! ([`crate::wire::Plan`], [`PlanTracker`]); the middleware runs the same law on its
+//! ([`proto::wire::Plan`], [`PlanTracker`]); the middleware runs the same law on its
 //! model to predict the robot under the plan in flight.
 
 use super::robot_frame_error;
-use crate::geom::{wrap_angle, Command, Pose};
-use crate::wire::Plan;
+use proto::geom::{wrap_angle, Command, Pose};
+use proto::wire::Plan;
 
 /// The law's gains. [`KANAYAMA_GAINS`] is the one set the project uses.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -24,8 +24,8 @@ pub use pp::{PpParams, PurePursuit};
 pub use qc::{parabola_a, QcParams, QuadraticCurve, A_MAX};
 pub use vp::{vp_curvature, VectorPursuit, VpParams, KAPPA_MAX};
 
-use crate::geom::{Command, Pose};
 use crate::path::Path;
+use proto::geom::{Command, Pose};
 
 /// What a tracker decided for one feedback pose.
 #[derive(Debug, Clone, Copy, PartialEq)]

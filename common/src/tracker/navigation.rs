@@ -9,8 +9,8 @@
 //! shrank), there is no forward point to take: the previous reference is kept. The
 //! reference therefore never moves backwards.
 
-use crate::geom::Pose;
 use crate::path::Path;
+use proto::geom::Pose;
 
 /// Stateful reference-point search: remembers the previous reference arc length.
 #[derive(Debug, Clone, Default, PartialEq)]

@@ -7,8 +7,8 @@
 
 use super::navigation::Navigator;
 use super::{robot_frame_error, Tracker, TrackerOutput};
-use crate::geom::Pose;
 use crate::path::Path;
+use proto::geom::Pose;
 
 /// Pure Pursuit parameters: fixed look-ahead `d0` (m) and constant speed (m/s).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]

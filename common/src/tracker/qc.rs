@@ -13,8 +13,8 @@
 
 use super::navigation::Navigator;
 use super::{robot_frame_error, Tracker, TrackerOutput};
-use crate::geom::{Command, Pose};
 use crate::path::Path;
+use proto::geom::{Command, Pose};
 
 /// Bound on `|A|` (1/m): curvature at most `2 A_MAX`, radius at least 50 micrometres.
 pub const A_MAX: f64 = 1.0e4;

@@ -24,8 +24,8 @@
 
 use super::navigation::Navigator;
 use super::{robot_frame_error, Tracker, TrackerOutput};
-use crate::geom::{wrap_angle, Pose};
 use crate::path::Path;
+use proto::geom::{wrap_angle, Pose};
 
 /// Bound on `|kappa_vp|` (1/m): the same as QC's `2 A_MAX`.
 pub const KAPPA_MAX: f64 = 2.0 * super::A_MAX;
@@ -132,9 +132,9 @@ impl Tracker for VectorPursuit {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::geom::Command;
     use crate::path::Segment;
     use crate::tracker::{PpParams, PurePursuit};
+    use proto::geom::Command;
     use std::f64::consts::{FRAC_PI_2, PI};
 
     const DT: f64 = 0.01;

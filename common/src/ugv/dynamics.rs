@@ -15,8 +15,8 @@
 //! [`Model::to_x`] / [`Model::from_x`] convert from / to [`UgvState`] (which holds `i`).
 
 use super::{DiffDrive, UgvParams, UgvState};
-use crate::geom::Command;
 use nalgebra::SVector;
+use proto::geom::Command;
 
 /// The integration vector, order `[x, y, th_r, th_l, w_r, w_l, q_r, q_l, z_r, z_l]`.
 pub type X = SVector<f64, 10>;

@@ -242,8 +242,8 @@ pub fn advance_cached(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::geom::Command;
     use crate::ugv::UgvParams;
+    use proto::geom::Command;
 
     /// The step as first written: `rhs` (one `sin_cos`) at every stage. Test oracle only.
     fn etdrk4_reference(m: &Model, h: f64, fast: &Weights, u: &X) -> X {

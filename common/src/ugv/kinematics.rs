@@ -6,7 +6,7 @@
 //! calls these, so they agree to the bit.
 
 use super::UgvParams;
-use crate::geom::Command;
+use proto::geom::Command;
 
 /// The kinematics of one differential-drive robot.
 #[derive(Debug, Clone, Copy, PartialEq)]

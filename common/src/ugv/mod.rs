@@ -77,7 +77,7 @@ pub use kinematics::DiffDrive;
 pub use prestep::Prestep;
 pub use response::{calibrate_pi, response_time, step_response_time, T63_TARGET};
 
-use crate::geom::{Command, Pose};
+use proto::geom::{Command, Pose};
 use serde::{Deserialize, Serialize};
 
 /// Errors loading or validating robot parameters.

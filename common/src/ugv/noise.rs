@@ -2,7 +2,7 @@
 //! measured pose.
 
 use super::{CameraNoise, DiffDrive};
-use crate::geom::Pose;
+use proto::geom::Pose;
 use rand::Rng;
 
 impl CameraNoise {

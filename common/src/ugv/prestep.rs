@@ -59,8 +59,8 @@ impl Prestep {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::geom::{Command, Pose};
     use crate::ugv::UgvParams;
+    use proto::geom::{Command, Pose};
 
     fn moving() -> Ugv {
         let mut u = Ugv::new(UgvParams::ana2(), Pose::default());

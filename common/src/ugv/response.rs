@@ -6,7 +6,7 @@
 //! same reference `w_ref = v_step / r`, and reads the right wheel's speed.
 
 use super::{Ugv, UgvParams};
-use crate::geom::{Command, Pose};
+use proto::geom::{Command, Pose};
 
 /// Chapter II's wheel-speed time constant (s): 63.2 % of a step at this time.
 pub const T63_TARGET: f64 = 0.2756;

@@ -11,8 +11,8 @@
 
 use super::link::ms;
 use super::plant::{Controller, DONE_SILENCE, SAMPLE_WAIT};
-use common::geom::{wrap_angle, Command};
 use common::path::Path;
+use proto::geom::{wrap_angle, Command};
 use std::time::{Duration, Instant};
 
 /// How far to the side of the end point the line runs, as a fraction of the radius.
