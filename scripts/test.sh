@@ -1,6 +1,7 @@
 #!/usr/bin/env sh
 # The README's test command: every test of the workspace, in release, then the DDS-Security
-# test, whose crate feature (`ispace-ros2`'s `security`) the workspace build leaves off.
+# test (tests/sros2.rs), whose feature (`security`, which turns on `ros2/security`) the
+# workspace build leaves off.
 # DDS-Security links the system's OpenSSL 3: when its headers are missing, root on Debian
 # gets libssl-dev and pkg-config installed here; anyone else gets one line saying what to
 # install.
@@ -19,4 +20,4 @@ if ! pkg-config --exists openssl 2>/dev/null; then
   fi
 fi
 cargo test --workspace --release
-cargo test --release -p ispace-ros2 --features security --test sros2
+cargo test --release -p ispace-integration --features security --test sros2

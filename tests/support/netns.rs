@@ -85,6 +85,20 @@ impl NetNs {
         assert_eq!(got, want, "interfaces of namespace {}", self.name);
     }
 
+    /// Move the calling thread into the namespace (`setns`): the threads and processes it
+    /// starts afterwards live there too, so a test's in-process DDS participants do.
+    pub fn enter(&self) -> Result<(), String> {
+        let path = format!("/run/netns/{}", self.name);
+        let f = std::fs::File::open(&path).map_err(|e| format!("{path}: {e}"))?;
+        use std::os::fd::AsRawFd;
+        // SAFETY: setns reads the open namespace file descriptor and changes only the
+        // calling thread's network namespace.
+        if unsafe { libc::setns(f.as_raw_fd(), libc::CLONE_NEWNET) } != 0 {
+            return Err(format!("setns {path}: {}", std::io::Error::last_os_error()));
+        }
+        Ok(())
+    }
+
     /// A command running `program ARGS` inside the namespace.
     pub fn command(&self, program: &Path, args: &[&str]) -> Command {
         let mut c = Command::new("ip");

@@ -1,12 +1,14 @@
-//! DDS-Security with real enclaves (`cargo test --release -p ispace-ros2 --features
-//! security --test sros2`): certificates and signed documents made by
+//! DDS-Security with real enclaves (`cargo test --release -p ispace-integration
+//! --features security --test sros2`): certificates and signed documents made by
 //! `scripts/sros2-enclave.sh` with the openssl CLI; every node on loopback
 //! (`--ros-discovery-range localhost`), on a domain of its own, inside a network namespace
-//! the test makes (root; without root it says SKIPPED, and under CI that is a failure), so
-//! no discovery datagram reaches the machine's real interfaces.
+//! the test makes and its thread enters (root; without root it says SKIPPED, and under CI
+//! that is a failure), so no discovery datagram reaches the machine's real interfaces.
 #![cfg(feature = "security")]
 
 use clap::Parser;
+use ispace_integration::netns::{self, NetNs};
+use ispace_integration::skip_or_fail;
 use proto::geom::Command;
 use ros2::{Ros2Args, Ros2Node};
 use std::path::{Path, PathBuf};
@@ -39,7 +41,7 @@ fn args(domain: &str, enclave: Option<&Path>) -> Ros2Args {
 fn enclaves(names: &[&str]) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("sros2-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
-    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scripts/sros2-enclave.sh");
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/sros2-enclave.sh");
     let st = std::process::Command::new("sh")
         .arg(script)
         .arg(&dir)
@@ -62,64 +64,15 @@ fn listen(node: &mut Ros2Node) -> (Arc<Mutex<Vec<f64>>>, ros2::Listener) {
     (got, l)
 }
 
-/// `ip ARGS`, run from this thread (so inside its network namespace).
-fn ip(args: &[&str]) -> Result<(), String> {
-    let out = std::process::Command::new("ip")
-        .args(args)
-        .output()
-        .map_err(|e| format!("ip {args:?}: {e}"))?;
-    if out.status.success() {
-        Ok(())
-    } else {
-        Err(format!(
-            "ip {args:?}: {}",
-            String::from_utf8_lossy(&out.stderr).trim()
-        ))
-    }
-}
-
-/// Moves the calling thread into a fresh network namespace holding only its loopback (up,
-/// multicast on, routed): the threads and processes it starts afterwards (every DDS
-/// participant of the test) inherit it. The error says why not (not root, no `ip`).
-fn a_network_namespace_of_its_own() -> Result<(), String> {
-    // SAFETY: geteuid has no preconditions.
-    if unsafe { libc::geteuid() } != 0 {
-        return Err("network namespaces need root".into());
-    }
-    ip(&["-V"]).map_err(|_| "the `ip` tool (iproute2) is missing".to_string())?;
-    // SAFETY: unshare only changes the calling thread's namespace; no memory is involved.
-    if unsafe { libc::unshare(libc::CLONE_NEWNET) } != 0 {
-        return Err(format!(
-            "unshare(CLONE_NEWNET): {}",
-            std::io::Error::last_os_error()
-        ));
-    }
-    ip(&["link", "set", "lo", "up"])?;
-    ip(&["link", "set", "lo", "multicast", "on"])?;
-    ip(&["route", "add", "224.0.0.0/4", "dev", "lo"])?;
-    let out = std::process::Command::new("ip")
-        .args(["-o", "link"])
-        .output()
-        .map_err(|e| format!("ip -o link: {e}"))?;
-    let links: Vec<String> = String::from_utf8_lossy(&out.stdout)
-        .lines()
-        .filter_map(|l| l.split(':').nth(1).map(|n| n.trim().to_string()))
-        .collect();
-    if links != ["lo"] {
-        return Err(format!("the namespace has links {links:?}, not only lo"));
-    }
-    Ok(())
-}
-
 #[test]
 fn only_enclaved_nodes_exchange_commands() {
-    if let Err(why) = a_network_namespace_of_its_own() {
-        if std::env::var_os("CI").is_some() {
-            panic!("SKIP is a failure under CI: {why}");
-        }
-        eprintln!("SKIPPED (not run, not passed): {why}");
+    if let Some(why) = netns::unavailable() {
+        skip_or_fail(&why);
         return;
     }
+    let ns = NetNs::new("sros2").expect("network namespace");
+    ns.assert_interfaces(&["lo"]);
+    ns.enter().expect("entering the namespace");
     let dir = enclaves(&["plant", "robot"]);
     let domain = "91";
     let mut robot = Ros2Node::new(&args(domain, Some(&dir.join("robot"))), "robot").unwrap();
