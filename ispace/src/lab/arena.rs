@@ -8,12 +8,13 @@
 //! with `--json`), `arena.csv` (one line per run) and `arena.svg` (box plots of J).
 //! docs/ARENA.md explains the metrics and shows how to add a compensator.
 
-use super::{pool, resolve, scenario, write, write_scenario, Common};
+use super::{pool, resolve, write, write_scenario, Common};
 use common::analysis::arena::{
     deviation, fixed as f, interval as ci, pair_with_best, verdict, versus_best, Cell, RunResult,
 };
 use common::plant_core::LoopMode;
-use common::scenario::MiddlewareKind;
+use common::rtt::{Gilbert, RttSpec};
+use common::scenario::{MiddlewareKind, Scenario};
 use common::stats::quantile_sorted;
 use serde_json::{json, Value};
 use std::fmt::Write as _;
@@ -115,23 +116,65 @@ fn user_law(s: &str) -> Result<(String, String), String> {
     Ok((name.to_string(), spec.to_string()))
 }
 
-/// A scenario of the arena: its name, its `ispace sim` flags, whether it has real runs.
+/// What a scenario of the arena changes in the default scenario: its delay law.
+#[derive(Debug, Clone)]
+pub enum Law {
+    /// The default law (the iSpace RTT histogram).
+    Default,
+    /// The default law plus a constant (s), as `--extra-delay`.
+    Extra(f64),
+    /// Another RTT law, as `--rtt`.
+    Rtt(RttSpec),
+    /// The default law with Gilbert-Elliott loss both ways, as `--gilbert`.
+    Gilbert(Gilbert),
+}
+
+impl Law {
+    fn apply(&self, s: &mut Scenario) {
+        let n = &mut s.network;
+        match self {
+            Law::Default => {}
+            Law::Extra(d) => n.extra_delay = *d,
+            Law::Rtt(r) => n.rtt = r.clone(),
+            Law::Gilbert(g) => {
+                n.up.gilbert = Some(*g);
+                n.down.gilbert = Some(*g);
+            }
+        }
+    }
+}
+
+/// A scenario of the arena: its name, its law, whether it has real runs.
 #[derive(Debug, Clone)]
 pub struct ArenaScenario {
     pub name: String,
-    pub args: Vec<String>,
+    pub law: Law,
     pub real: bool,
 }
 
-/// The arena's own delay scenarios (docs/ARENA.md): name, `ispace sim` flags, real runs.
-/// A `hist:NAME` law is one of [`LAWS`], written into `OUT/laws/` by the run.
-pub const SCENARIOS: &[(&str, &[&str], bool)] = &[
-    ("ispace", &[], true),
-    ("ispace+0.35s", &["--extra-delay", "0.35"], true),
-    ("600ms", &["--rtt", "hist:rtt_600ms_hist.csv"], false),
-    ("ispace+ge1%", &["--gilbert", "0.00505,0.5"], false),
-    ("heavy-tail", &["--rtt", "hist:rtt_heavy_hist.csv"], false),
-    ("regimes", &["--rtt", "builtin:regimes"], false),
+/// How [`SCENARIOS`] writes a law: `extra:S`, `gilbert:P,R` or an `--rtt` spec (empty:
+/// the default).
+fn law(spec: &str) -> anyhow::Result<Law> {
+    Ok(if spec.is_empty() {
+        Law::Default
+    } else if let Some(d) = spec.strip_prefix("extra:") {
+        Law::Extra(common::rtt::parse_seconds(d)?)
+    } else if let Some(g) = spec.strip_prefix("gilbert:") {
+        Law::Gilbert(Gilbert::parse(g)?)
+    } else {
+        Law::Rtt(RttSpec::parse(spec)?)
+    })
+}
+
+/// The arena's own delay scenarios (docs/ARENA.md): name, law ([`law`]'s form), real
+/// runs. A `hist:NAME` law is one of [`LAWS`], written into `OUT/laws/` by the run.
+pub const SCENARIOS: &[(&str, &str, bool)] = &[
+    ("ispace", "", true),
+    ("ispace+0.35s", "extra:0.35", true),
+    ("600ms", "hist:rtt_600ms_hist.csv", false),
+    ("ispace+ge1%", "gilbert:0.00505,0.5", false),
+    ("heavy-tail", "hist:rtt_heavy_hist.csv", false),
+    ("regimes", "builtin:regimes", false),
 ];
 
 /// The scenarios of a run: the arena's own ([`SCENARIOS`], their laws in `laws`) and the
@@ -141,23 +184,25 @@ pub fn scenarios(
     user: &[(String, String)],
     only: &[String],
 ) -> anyhow::Result<Vec<ArenaScenario>> {
-    let own = SCENARIOS.iter().map(|&(name, args, real)| ArenaScenario {
-        name: name.into(),
-        args: args
-            .iter()
-            .map(|a| match a.strip_prefix("hist:") {
-                Some(f) => format!("hist:{}", laws.join(f).display()),
-                None => a.to_string(),
-            })
-            .collect(),
-        real,
+    let own = SCENARIOS.iter().map(|&(name, spec, real)| {
+        let spec = match spec.strip_prefix("hist:") {
+            Some(f) => format!("hist:{}", laws.join(f).display()),
+            None => spec.to_string(),
+        };
+        Ok(ArenaScenario {
+            name: name.into(),
+            law: law(&spec)?,
+            real,
+        })
     });
-    let theirs = user.iter().map(|(name, spec)| ArenaScenario {
-        name: name.clone(),
-        args: vec!["--rtt".into(), spec.clone()],
-        real: false,
+    let theirs = user.iter().map(|(name, spec)| {
+        Ok(ArenaScenario {
+            name: name.clone(),
+            law: Law::Rtt(RttSpec::parse(spec)?),
+            real: false,
+        })
     });
-    let all: Vec<ArenaScenario> = own.chain(theirs).collect();
+    let all: Vec<ArenaScenario> = own.chain(theirs).collect::<anyhow::Result<_>>()?;
     for (i, sc) in all.iter().enumerate() {
         if all[..i].iter().any(|o| o.name == sc.name) {
             return Err(shell::exit::config_err(
@@ -224,8 +269,8 @@ impl common::sim::LoopObserver for Watch {
     }
 }
 
-fn sim_run(patch: &[String]) -> anyhow::Result<RunResult> {
-    let r = resolve(scenario(patch)?)?;
+fn sim_run(s: Scenario) -> anyhow::Result<RunResult> {
+    let r = resolve(validated(s)?)?;
     let mut w = Watch::default();
     let o = crate::sim::simulate_observed(&r, &common::baseline::weights(&r), &mut w)?;
     let s = &o.summary;
@@ -244,9 +289,9 @@ fn sim_run(patch: &[String]) -> anyhow::Result<RunResult> {
     })
 }
 
-/// One `ispace run` of `patch` over real UDP, in `dir`.
-fn real_run(dir: &FsPath, name: &str, patch: &[String]) -> anyhow::Result<RunResult> {
-    let file = write_scenario(dir, name, &scenario(patch)?)?;
+/// One `ispace run` of `s` over real UDP, in `dir`.
+fn real_run(dir: &FsPath, name: &str, s: Scenario) -> anyhow::Result<RunResult> {
+    let file = write_scenario(dir, name, &validated(s)?)?;
     let out = dir.join("real").join(name);
     let exe = std::env::current_exe()?;
     let status = std::process::Command::new(exe)
@@ -294,15 +339,20 @@ fn real_run(dir: &FsPath, name: &str, patch: &[String]) -> anyhow::Result<RunRes
 /// The `q` quantile of a scenario's RTT law (200 000 seeded draws, extra delay included;
 /// a time-indexed law sampled every 10 ms, its losses skipped).
 fn law_quantile(sc: &ArenaScenario, q: f64) -> anyhow::Result<f64> {
-    let r = resolve(scenario(&sc.args)?)?;
+    let mut s = Scenario::default();
+    sc.law.apply(&mut s);
+    let r = resolve(validated(s)?)?;
     let mut m = r.network_config().rtt_model()?;
     let mut v: Vec<f64> = (0..200_000).map(|_| m.next_rtt()).collect();
     v.sort_by(f64::total_cmp);
     Ok((quantile_sorted(&v, q) * 1e3).ceil() / 1e3)
 }
 
-fn own(a: &[&str]) -> Vec<String> {
-    a.iter().map(|s| s.to_string()).collect()
+/// `s`, validated as a scenario file or flags are.
+fn validated(s: Scenario) -> anyhow::Result<Scenario> {
+    s.validate()
+        .map_err(|e| shell::exit::config_err("scenario", e))?;
+    Ok(s)
 }
 
 /// The least time (s) the plant's watchdog waits beyond the playout delay.
@@ -322,43 +372,48 @@ struct Cx {
 /// the compensators).
 type CellId = (usize, usize, usize);
 
-/// The `ispace sim` flags of a cell's run.
-fn cell_patch(cx: &Cx, l: usize, s: usize, mw: MiddlewareKind, seed: u64) -> Vec<String> {
-    let mut p = cx.scenarios[s].args.clone();
-    p.extend(loop_patch(cx, l, mw, cx.playout[s], cx.speed[l][s]));
-    p.extend(["--seed".into(), seed.to_string()]);
-    p
+/// The scenario of a cell's run.
+fn cell_scenario(cx: &Cx, l: usize, s: usize, mw: MiddlewareKind, seed: u64) -> Scenario {
+    let mut sc = Scenario::default();
+    cx.scenarios[s].law.apply(&mut sc);
+    set_loop(&mut sc, cx.loops[l], mw, cx.playout[s], cx.speed[l][s]);
+    sc.seed = seed;
+    sc
 }
 
-/// The flags of compensator `mw` in loop `l`, with the playout delay `playout` and the
-/// speed tolerance `speed`.
-fn loop_patch(cx: &Cx, l: usize, mw: MiddlewareKind, playout: f64, speed: f64) -> Vec<String> {
-    let mut p = vec![
-        "--loop".into(),
-        cx.loops[l].to_string(),
-        "--middleware".into(),
-        mw.to_string(),
-    ];
+/// Compensator `mw` in loop `lp`, with the playout delay `playout` and the speed
+/// tolerance `speed`.
+fn set_loop(s: &mut Scenario, lp: LoopMode, mw: MiddlewareKind, playout: f64, speed: f64) {
+    s.plant.loop_mode = lp;
+    s.controller.middleware = mw;
     if mw == MiddlewareKind::SPEED {
-        p.extend(["--speed-tolerance".into(), speed.to_string()]);
+        s.controller.speed_tolerance = speed;
     }
     if mw == MiddlewareKind::PLAYOUT {
-        p.extend(["--playout-delay".into(), playout.to_string()]);
+        s.controller.playout_delay = playout;
         // The buffer holds commands on purpose: the watchdog must outlast it.
-        let watchdog = common::scenario::Scenario::default().plant.watchdog;
-        if playout + WATCHDOG_MARGIN > watchdog {
-            p.extend(["--watchdog".into(), (playout + WATCHDOG_MARGIN).to_string()]);
+        if playout + WATCHDOG_MARGIN > s.plant.watchdog {
+            s.plant.watchdog = playout + WATCHDOG_MARGIN;
         }
     }
-    p
+}
+
+/// A reference row's scenario: no network delay, middleware `mw`, then `f`.
+fn zero_delay(mw: MiddlewareKind, f: impl FnOnce(&mut Scenario)) -> Scenario {
+    let mut s = Scenario::default();
+    s.network.rtt = RttSpec::None;
+    s.controller.middleware = mw;
+    f(&mut s);
+    s
 }
 
 /// The compensator's own zero-delay run in loop `l` (no network delay; the playout buffer
 /// at the zero-delay law's quantile, 0).
-fn zero_delay_patch(cx: &Cx, l: usize, mw: MiddlewareKind) -> Vec<String> {
-    let mut p = own(&["--rtt", "none"]);
-    p.extend(loop_patch(cx, l, mw, 0.0, cx.speed[l][0]));
-    p
+fn zero_delay_scenario(cx: &Cx, l: usize, mw: MiddlewareKind) -> Scenario {
+    let mut s = Scenario::default();
+    s.network.rtt = RttSpec::None;
+    set_loop(&mut s, cx.loops[l], mw, 0.0, cx.speed[l][0]);
+    s
 }
 
 /// The speed-scaling tolerance of [`SPEED_TOLERANCES`] with the lowest mean J over
@@ -378,12 +433,12 @@ fn tune_speed(cx: &Cx, scens: &[usize], args: &Args) -> anyhow::Result<Vec<Vec<f
         args.common.threads(),
         args.common.quiet,
         |&(l, s, t, k)| {
-            let mut p = cx.scenarios[s].args.clone();
+            let mut sc = Scenario::default();
+            cx.scenarios[s].law.apply(&mut sc);
             let mw = MiddlewareKind::SPEED;
-            p.extend(loop_patch(cx, l, mw, cx.playout[s], SPEED_TOLERANCES[t]));
-            let seed = args.common.seed + TUNE_SEED_BASE + k;
-            p.extend(["--seed".into(), seed.to_string()]);
-            sim_run(&p)
+            set_loop(&mut sc, cx.loops[l], mw, cx.playout[s], SPEED_TOLERANCES[t]);
+            sc.seed = args.common.seed + TUNE_SEED_BASE + k;
+            sim_run(sc)
         },
     )?;
     let mut best = cx.speed.clone();
@@ -411,24 +466,14 @@ fn tune_speed(cx: &Cx, scens: &[usize], args: &Args) -> anyhow::Result<Vec<Vec<f
 /// timers land a fraction of a millisecond off their virtual instants.
 pub const TWIN_PERTURBATIONS: [f64; 4] = [1e-4, 2e-4, 3e-4, 5e-4];
 
-/// `patch` with every delay of the loop `delta` longer: the extra delay of the law, and
-/// the playout buffer's delay where there is one.
-fn perturbed(mut patch: Vec<String>, delta: f64) -> Vec<String> {
-    for flag in ["--extra-delay", "--playout-delay"] {
-        match patch.iter().position(|a| a == flag) {
-            Some(i) => {
-                let v: f64 = patch.get(i + 1).and_then(|v| v.parse().ok()).unwrap_or(0.0);
-                if let Some(slot) = patch.get_mut(i + 1) {
-                    *slot = (v + delta).to_string();
-                }
-            }
-            None if flag == "--extra-delay" => {
-                patch.extend([flag.to_string(), delta.to_string()]);
-            }
-            None => {}
-        }
+/// `s` with every delay of the loop `delta` longer: the extra delay of the law, and the
+/// playout buffer's delay where there is one.
+fn perturbed(mut s: Scenario, delta: f64) -> Scenario {
+    s.network.extra_delay += delta;
+    if s.controller.middleware == MiddlewareKind::PLAYOUT {
+        s.controller.playout_delay += delta;
     }
-    patch
+    s
 }
 
 /// The runs of cell `id` among `jobs` (cell, seed offset) and their results `done`: seed
@@ -531,39 +576,8 @@ pub fn main(args: Args) -> anyhow::Result<()> {
     let out = args.common.out_dir("arena")?;
     let runs = args.runs.max(1);
     let seed0 = args.common.seed;
-    let laws = out.join("laws");
-    std::fs::create_dir_all(&laws)?;
-    for (name, text) in LAWS {
-        write(&laws, name, text)?;
-    }
-    let scenarios = self::scenarios(&laws, &args.laws, &args.scenarios)?;
-    let playout: Vec<f64> = scenarios
-        .iter()
-        .map(|s| law_quantile(s, args.playout_quantile))
-        .collect::<anyhow::Result<_>>()?;
-    let default_speed = common::scenario::Scenario::default()
-        .controller
-        .speed_tolerance;
-    let loops = args.loops.clone();
-    let speed = vec![vec![default_speed; scenarios.len()]; loops.len()];
-    let mut cx = Cx {
-        scenarios,
-        playout,
-        loops,
-        speed,
-    };
-    // Reference rows: no delay; no delay with one command per mean iSpace RTT.
-    let zero = sim_run(&own(&["--rtt", "none", "--middleware", "none"]))?;
-    let mean_rtt = {
-        let r = resolve(scenario(&[])?)?;
-        let mut m = r.network_config().rtt_model()?;
-        let n = 200_000;
-        ((0..n).map(|_| m.next_rtt()).sum::<f64>() / n as f64 * 1e4).round() / 1e4
-    };
-    let hold_args = ["--rtt", "none", "--middleware", "hold", "--playout-delay"];
-    let mut hold_patch = own(&hold_args);
-    hold_patch.push(mean_rtt.to_string());
-    let hold = sim_run(&hold_patch)?;
+    let mut cx = context(&args, &out)?;
+    let (zero, mean_rtt, hold) = references()?;
     let comps: Vec<MiddlewareKind> = if args.compensators.is_empty() {
         compensators()
     } else {
@@ -582,22 +596,15 @@ pub fn main(args: Args) -> anyhow::Result<()> {
         })
         .collect();
     for &(l, s, c) in &cells_ids {
-        resolve(scenario(&cell_patch(&cx, l, s, comps[c], seed0))?)?;
+        resolve(validated(cell_scenario(&cx, l, s, comps[c], seed0))?)?;
     }
-    let zero_jobs: Vec<(usize, usize)> = (0..cx.loops.len())
-        .flat_map(|l| (0..comps.len()).map(move |c| (l, c)))
-        .collect();
-    let zero_done = pool::map(
-        "arena (zero delay)",
-        &zero_jobs,
-        args.common.threads(),
-        args.common.quiet,
-        |&(l, c)| sim_run(&zero_delay_patch(&cx, l, comps[c])),
-    )?;
-    let mut zero_j = vec![vec![f64::NAN; comps.len()]; cx.loops.len()];
-    for (&(l, c), r) in zero_jobs.iter().zip(&zero_done) {
-        zero_j[l][c] = r.j;
-    }
+    let p = Plan {
+        args: &args,
+        cx: &cx,
+        comps: &comps,
+        out: &out,
+    };
+    let zero_j = own_zero_delay(&p)?;
     let jobs: Vec<(CellId, u64)> = cells_ids
         .iter()
         .flat_map(|&id| (0..runs).map(move |k| (id, k)))
@@ -607,7 +614,7 @@ pub fn main(args: Args) -> anyhow::Result<()> {
         &jobs,
         args.common.threads(),
         args.common.quiet,
-        |&((l, s, c), k)| sim_run(&cell_patch(&cx, l, s, comps[c], seed0 + k)),
+        |&((l, s, c), k)| sim_run(cell_scenario(p.cx, l, s, p.comps[c], seed0 + k)),
     )?;
     let mut cells = vec![Cell {
         compensator: "hold (reference)".into(),
@@ -619,11 +626,97 @@ pub fn main(args: Args) -> anyhow::Result<()> {
         zero_delay_j: None,
         paired: None,
     }];
-    cells.extend(cells_of(&cx, &comps, &jobs, &done, &zero_j, "sim"));
+    cells.extend(cells_of(p.cx, p.comps, &jobs, &done, &zero_j, "sim"));
+    let (real_cells, twins) = real_part(&p, &cells_ids, (&jobs, &done), &zero_j)?;
+    cells.extend(real_cells);
+    pair_with_best(&mut cells);
+    write_outputs(&p, &cells, twins, &zero, mean_rtt, &scens)
+}
+
+/// One arena run's fixed parts: its flags, scenarios and loops, compensators and output
+/// folder.
+struct Plan<'a> {
+    args: &'a Args,
+    cx: &'a Cx,
+    comps: &'a [MiddlewareKind],
+    out: &'a FsPath,
+}
+
+/// The scenarios (their laws written into `OUT/laws/`), each one's playout delay, the
+/// loops, and the default speed tolerance before the sweep.
+fn context(args: &Args, out: &FsPath) -> anyhow::Result<Cx> {
+    let laws = out.join("laws");
+    std::fs::create_dir_all(&laws)?;
+    for (name, text) in LAWS {
+        write(&laws, name, text)?;
+    }
+    let scenarios = self::scenarios(&laws, &args.laws, &args.scenarios)?;
+    let playout: Vec<f64> = scenarios
+        .iter()
+        .map(|s| law_quantile(s, args.playout_quantile))
+        .collect::<anyhow::Result<_>>()?;
+    let default_speed = common::scenario::Scenario::default()
+        .controller
+        .speed_tolerance;
+    let loops = args.loops.clone();
+    let speed = vec![vec![default_speed; scenarios.len()]; loops.len()];
+    Ok(Cx {
+        scenarios,
+        playout,
+        loops,
+        speed,
+    })
+}
+
+/// The reference rows: no delay; the iSpace law's mean RTT; no delay with one command per
+/// mean RTT (`hold`).
+fn references() -> anyhow::Result<(RunResult, f64, RunResult)> {
+    // Reference rows: no delay; no delay with one command per mean iSpace RTT.
+    let zero = sim_run(zero_delay(MiddlewareKind::NONE, |_| {}))?;
+    let mean_rtt = {
+        let r = resolve(validated(Scenario::default())?)?;
+        let mut m = r.network_config().rtt_model()?;
+        let n = 200_000;
+        ((0..n).map(|_| m.next_rtt()).sum::<f64>() / n as f64 * 1e4).round() / 1e4
+    };
+    let hold = sim_run(zero_delay(MiddlewareKind::HOLD, |s| {
+        s.controller.playout_delay = mean_rtt
+    }))?;
+    Ok((zero, mean_rtt, hold))
+}
+
+/// Each compensator's own zero-delay J, `[loop][compensator]`.
+fn own_zero_delay(p: &Plan) -> anyhow::Result<Vec<Vec<f64>>> {
+    let zero_jobs: Vec<(usize, usize)> = (0..p.cx.loops.len())
+        .flat_map(|l| (0..p.comps.len()).map(move |c| (l, c)))
+        .collect();
+    let zero_done = pool::map(
+        "arena (zero delay)",
+        &zero_jobs,
+        p.args.common.threads(),
+        p.args.common.quiet,
+        |&(l, c)| sim_run(zero_delay_scenario(p.cx, l, p.comps[c])),
+    )?;
+    let mut zero_j = vec![vec![f64::NAN; p.comps.len()]; p.cx.loops.len()];
+    for (&(l, c), r) in zero_jobs.iter().zip(&zero_done) {
+        zero_j[l][c] = r.j;
+    }
+    Ok(zero_j)
+}
+
+/// The real-UDP cells and their twins: each real cell against the virtual runs `virt`
+/// (jobs and results) of the same seeds, of all seeds, and of the same seeds perturbed.
+fn real_part(
+    p: &Plan,
+    cells_ids: &[CellId],
+    (jobs, done): (&[(CellId, u64)], &[RunResult]),
+    zero_j: &[Vec<f64>],
+) -> anyhow::Result<(Vec<Cell>, Vec<Value>)> {
+    let seed0 = p.args.common.seed;
     let real_jobs: Vec<(CellId, u64)> = cells_ids
         .iter()
-        .filter(|id| cx.scenarios[id.1].real)
-        .flat_map(|&id| (0..args.real_runs).map(move |k| (id, k)))
+        .filter(|id| p.cx.scenarios[id.1].real)
+        .flat_map(|&id| (0..p.args.real_runs).map(move |k| (id, k)))
         .collect();
     // The virtual twins of the real runs, each perturbed by a host-sized delay.
     let jitter_jobs: Vec<(CellId, u64, f64)> = real_jobs
@@ -633,31 +726,36 @@ pub fn main(args: Args) -> anyhow::Result<()> {
     let jitter_done = pool::map(
         "arena (twins)",
         &jitter_jobs,
-        args.common.threads(),
-        args.common.quiet,
-        |&((l, s, c), k, d)| sim_run(&perturbed(cell_patch(&cx, l, s, comps[c], seed0 + k), d)),
+        p.args.common.threads(),
+        p.args.common.quiet,
+        |&((l, s, c), k, d)| {
+            sim_run(perturbed(
+                cell_scenario(p.cx, l, s, p.comps[c], seed0 + k),
+                d,
+            ))
+        },
     )?;
     let real_done = pool::map(
         "arena (real)",
         &real_jobs,
-        args.real_jobs,
-        args.common.quiet,
+        p.args.real_jobs,
+        p.args.common.quiet,
         |&((l, s, c), k)| {
-            let (sc, mw, lp) = (&cx.scenarios[s], comps[c], cx.loops[l]);
+            let (sc, mw, lp) = (&p.cx.scenarios[s], p.comps[c], p.cx.loops[l]);
             let name = format!("real_{lp}_{}_{mw}_{}", sc.name, seed0 + k).replace(['+', '%'], "p");
-            real_run(&out, &name, &cell_patch(&cx, l, s, mw, seed0 + k))
+            real_run(p.out, &name, cell_scenario(p.cx, l, s, mw, seed0 + k))
         },
     )?;
-    let real_cells = cells_of(&cx, &comps, &real_jobs, &real_done, &zero_j, "real");
+    let real_cells = cells_of(p.cx, p.comps, &real_jobs, &real_done, zero_j, "real");
     let twins: Vec<Value> = real_cells
         .iter()
         .map(|rc| {
             let id = cells_ids[cells_ids
                 .iter()
                 .position(|&(l, s, c)| {
-                    cx.loops[l].to_string() == rc.lp
-                        && cx.scenarios[s].name == rc.scenario
-                        && comps[c].to_string() == rc.compensator
+                    p.cx.loops[l].to_string() == rc.lp
+                        && p.cx.scenarios[s].name == rc.scenario
+                        && p.comps[c].to_string() == rc.compensator
                 })
                 .unwrap_or(0)];
             let jittered: Vec<f64> = jitter_jobs
@@ -667,33 +765,45 @@ pub fn main(args: Args) -> anyhow::Result<()> {
                 .map(|(_, r)| r.j)
                 .collect();
             let mut t = twin(
-                &comps[id.2],
+                &p.comps[id.2],
                 &rc.scenario,
                 &rc.runs,
-                of_cell(&jobs, &done, id),
+                of_cell(jobs, done, id),
                 &jittered,
             );
             t["loop"] = json!(rc.lp);
             t
         })
         .collect();
-    cells.extend(real_cells);
-    pair_with_best(&mut cells);
+    Ok((real_cells, twins))
+}
+
+/// `arena.json`, `arena.csv`, `arena.md` and `arena.svg`, and the table (or the JSON) on
+/// stdout.
+fn write_outputs(
+    p: &Plan,
+    cells: &[Cell],
+    twins: Vec<Value>,
+    zero: &RunResult,
+    mean_rtt: f64,
+    scens: &[usize],
+) -> anyhow::Result<()> {
     let mut csv = String::from(
         "compensator,scenario,mode,loop,seed,reached,j,j1,j2,rms_m,worst_m,prediction_error_m\n",
     );
     for c in &cells[1..] {
         for (k, r) in c.seeds.iter().zip(&c.runs) {
-            csv_row(&mut csv, c, seed0 + k, r);
+            csv_row(&mut csv, c, p.args.common.seed + k, r);
         }
     }
     let rms0 = zero.rms;
-    let speed_tuned: Vec<Value> = cx
+    let speed_tuned: Vec<Value> = p
+        .cx
         .loops
         .iter()
         .enumerate()
         .flat_map(|(l, lp)| {
-            let cx = &cx;
+            let cx = p.cx;
             scens.iter().map(move |&s| {
                 json!({"loop": lp.to_string(), "scenario": cx.scenarios[s].name, "speed_tolerance_m": cx.speed[l][s]})
             })
@@ -705,22 +815,33 @@ pub fn main(args: Args) -> anyhow::Result<()> {
         "twins": twins,
         "speed_tolerance": speed_tuned,
     });
-    let md = table(&result, &args, &cx, mean_rtt);
-    write(&out, "arena.json", &serde_json::to_string_pretty(&result)?)?;
-    write(&out, "arena.csv", &csv)?;
-    write(&out, "arena.md", &md)?;
-    write(&out, "arena.svg", &boxplot(&cells, &cx.scenarios))?;
-    if args.json {
+    let md = table(&result, p.args, p.cx, mean_rtt);
+    write(p.out, "arena.json", &serde_json::to_string_pretty(&result)?)?;
+    write(p.out, "arena.csv", &csv)?;
+    write(p.out, "arena.md", &md)?;
+    write(p.out, "arena.svg", &boxplot(cells, &p.cx.scenarios))?;
+    if p.args.json {
         super::print(&format!("{}\n", serde_json::to_string_pretty(&result)?))?;
     } else {
         super::print(&md)?;
-        super::print(&format!("output: {}\n", out.display()))?;
+        super::print(&format!("output: {}\n", p.out.display()))?;
     }
     Ok(())
 }
 
 /// The markdown table of `result` (the `--json` value), with the twin agreement.
 fn table(result: &Value, args: &Args, cx: &Cx, mean_rtt: f64) -> String {
+    let mut md = preamble(result, args, cx, mean_rtt);
+    let cells = result["cells"].as_array().cloned().unwrap_or_default();
+    cell_rows(&mut md, &cells);
+    watchdog_rows(&mut md, &cells);
+    twin_rows(&mut md, result, args);
+    md
+}
+
+/// The title (the command), the zero-delay run, the playout delays, the hold interval,
+/// the tuned speed tolerances and how to read the verdict.
+fn preamble(result: &Value, args: &Args, cx: &Cx, mean_rtt: f64) -> String {
     let z = &result["zero_delay"];
     let mut md = String::new();
     let _ = writeln!(
@@ -773,12 +894,16 @@ fn table(result: &Value, args: &Args, cx: &Cx, mean_rtt: f64) -> String {
         "J = 1 is the zero-delay stop-and-wait QC loop's cost, not a bound. The verdict pairs each cell with the \
          lowest mean J of its loop, scenario and mode seed by seed: `tie` when the 95 % interval of the difference holds 0.\n"
     );
+    md
+}
+
+/// One row per cell.
+fn cell_rows(md: &mut String, cells: &[Value]) {
     let _ = writeln!(
         md,
         "| loop | scenario | compensator | mode | runs | completion | J mean [95 % CI] | own zero-delay J | J / own J0 | J - best's, paired [95 % CI] | verdict | J p90 | J1 mean | J2 mean (s) | RMS/RMS0 p50 | p90 | worst (mm) | pred. err. p50 (mm) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
     );
-    let cells = result["cells"].as_array().cloned().unwrap_or_default();
-    for c in &cells {
+    for c in cells {
         let vs = versus_best(c);
         let _ = writeln!(
             md,
@@ -804,6 +929,10 @@ fn table(result: &Value, args: &Args, cx: &Cx, mean_rtt: f64) -> String {
             f(c, "prediction_error_mm", 1),
         );
     }
+}
+
+/// The cells in which the watchdog stopped the robot or it moved over 1 s unattended.
+fn watchdog_rows(md: &mut String, cells: &[Value]) {
     let stopped: Vec<String> = cells
         .iter()
         .filter(|c| {
@@ -833,6 +962,10 @@ fn table(result: &Value, args: &Args, cx: &Cx, mean_rtt: f64) -> String {
             stopped.join("\n")
         );
     }
+}
+
+/// The twin agreement of the real cells.
+fn twin_rows(md: &mut String, result: &Value, args: &Args) {
     let twins: Vec<String> = result["twins"]
         .as_array()
         .map_or(&[][..], |v| v)
@@ -871,7 +1004,6 @@ fn table(result: &Value, args: &Args, cx: &Cx, mean_rtt: f64) -> String {
             twins.join("\n")
         );
     }
-    md
 }
 
 /// Box plots of J (log scale): one panel per scenario, one box per compensator (whiskers
@@ -982,22 +1114,75 @@ mod tests {
 
     #[test]
     fn a_perturbation_lengthens_every_delay_of_the_loop() {
-        let o = |a: &[&str]| own(a);
-        assert_eq!(
-            perturbed(o(&["--seed", "1"]), 1e-4),
-            o(&["--seed", "1", "--extra-delay", "0.0001"])
-        );
-        assert_eq!(
-            perturbed(
-                o(&["--extra-delay", "0.35", "--playout-delay", "0.622"]),
-                1e-4
-            ),
-            o(&[
-                "--extra-delay",
-                &(0.35 + 1e-4).to_string(),
-                "--playout-delay",
-                &(0.622 + 1e-4).to_string()
-            ])
-        );
+        let base = Scenario {
+            seed: 1,
+            ..Scenario::default()
+        };
+        let mut want = base.clone();
+        want.network.extra_delay = 1e-4;
+        assert_eq!(perturbed(base, 1e-4), want);
+        let mut buffered = Scenario::default();
+        buffered.network.extra_delay = 0.35;
+        buffered.controller.middleware = MiddlewareKind::PLAYOUT;
+        buffered.controller.playout_delay = 0.622;
+        let mut want = buffered.clone();
+        want.network.extra_delay = 0.35 + 1e-4;
+        want.controller.playout_delay = 0.622 + 1e-4;
+        assert_eq!(perturbed(buffered, 1e-4), want);
+    }
+
+    /// Every cell's scenario, built as a value, is the one `ispace sim` runs with the
+    /// cell's flags: the law's, `--loop`, `--middleware`, the compensator's own, `--seed`.
+    #[test]
+    fn a_cell_is_the_scenario_of_its_flags() {
+        let laws = FsPath::new("/laws");
+        let user = [("mine".to_string(), "const:0.2".to_string())];
+        let scens = scenarios(laws, &user, &[]).unwrap();
+        let law_flags = |name: &str| -> Vec<String> {
+            let hist = |f: &str| vec!["--rtt".into(), format!("hist:{}", laws.join(f).display())];
+            match name {
+                "ispace" => vec![],
+                "ispace+0.35s" => vec!["--extra-delay".into(), "0.35".into()],
+                "600ms" => hist("rtt_600ms_hist.csv"),
+                "ispace+ge1%" => vec!["--gilbert".into(), "0.00505,0.5".into()],
+                "heavy-tail" => hist("rtt_heavy_hist.csv"),
+                "regimes" => vec!["--rtt".into(), "builtin:regimes".into()],
+                "mine" => vec!["--rtt".into(), "const:0.2".into()],
+                other => panic!("no flags written for {other}"),
+            }
+        };
+        let cx = Cx {
+            playout: (0..scens.len()).map(|i| 0.25 + 0.125 * i as f64).collect(),
+            scenarios: scens,
+            loops: vec![LoopMode::StopAndWait, LoopMode::Periodic],
+            speed: vec![vec![0.03; 7], vec![0.045; 7]],
+        };
+        for (l, lp) in cx.loops.iter().enumerate() {
+            for (s, sc) in cx.scenarios.iter().enumerate() {
+                for mw in compensators() {
+                    let mut f = law_flags(&sc.name);
+                    f.extend(["--loop".into(), lp.to_string()]);
+                    f.extend(["--middleware".into(), mw.to_string()]);
+                    if mw == MiddlewareKind::SPEED {
+                        f.extend(["--speed-tolerance".into(), cx.speed[l][s].to_string()]);
+                    }
+                    if mw == MiddlewareKind::PLAYOUT {
+                        let d = cx.playout[s];
+                        f.extend(["--playout-delay".into(), d.to_string()]);
+                        if d + WATCHDOG_MARGIN > Scenario::default().plant.watchdog {
+                            f.extend(["--watchdog".into(), (d + WATCHDOG_MARGIN).to_string()]);
+                        }
+                    }
+                    f.extend(["--seed".into(), "7".into()]);
+                    let want = crate::lab::scenario(&f).unwrap();
+                    assert_eq!(
+                        cell_scenario(&cx, l, s, mw, 7),
+                        want,
+                        "{lp} {} {mw}",
+                        sc.name
+                    );
+                }
+            }
+        }
     }
 }

@@ -111,8 +111,9 @@ pub fn flags(patch: &[String]) -> anyhow::Result<ScenarioArgs> {
     Ok(cli.scenario)
 }
 
-/// A lab run: the default scenario with a patch applied, written as the flags of
-/// `ispace sim` (so the lab runs exactly what `ispace sim` with those flags runs), validated.
+/// The scenario `ispace sim` runs with the flags `patch`: the tests' account of what a
+/// study's value must equal.
+#[cfg(test)]
 pub fn scenario(patch: &[String]) -> anyhow::Result<Scenario> {
     flags(patch)?.scenario()
 }
