@@ -4,18 +4,17 @@
 use super::case::{section as s, Report};
 use super::controller_cases as cases;
 use super::controller_reference;
-use super::craft;
+use super::controller_sequence as seq;
 use super::expect::Role;
 use super::link::{ms, Link, Received, ANSWER_WAIT};
 use common::path::Path;
 use common::scenario::MiddlewareKind;
 use proto::geom::{Command, Pose};
-use proto::wire::vectors::example_control;
-use proto::wire::{self, ControlPacket, Header, Packet, ReferencePacket, SensorPacket};
+use proto::wire::{ControlPacket, Header, Packet, ReferencePacket, SensorPacket};
 use std::time::Instant;
 
 /// Largest forward jump of `sample_seq` a controller accepts (§12.1).
-const MAX_JUMP: u64 = 1 << 24;
+pub(super) const MAX_JUMP: u64 = 1 << 24;
 
 /// One sample sent and its answer.
 pub(super) struct Exchange {
@@ -280,91 +279,10 @@ pub fn run(link: Link, path: &Path, goal_radius: f64, middleware: MiddlewareKind
     r.check("vectors", s::VECTORS, cases::vectors(&mut p));
 
     // A session, and the answers of its first samples.
-    let e1 = wall_ns();
-    p.begin(1, e1);
-    let first = p.next();
     let mut ex = Vec::new();
-    r.check("session.start", s::SESSIONS, {
-        // The length received, against the length its kind has (§6, §19.1), read before
-        // the answer is decoded.
-        let tag = if p.link.keyed() { 32 } else { 0 };
-        p.last_len = None;
-        let asked = p.ask(&first).map_err(|e| match p.last_len {
-            Some(n)
-                if n != wire::CONTROL_LEN + tag
-                    && n.checked_sub(tag)
-                        .and_then(wire::reference_points)
-                        .is_none() =>
-            {
-                format!(
-                    "answer of {n} bytes received, a control packet has {}, a reference \
-                     packet 97 + 20 n: {e}",
-                    wire::CONTROL_LEN + tag
-                )
-            }
-            _ => e,
-        });
-        asked.and_then(|x| {
-            let (kind, want) = match &x.reference {
-                None => ("control", wire::CONTROL_LEN + tag),
-                Some(r) => (
-                    "reference",
-                    wire::REFERENCE_HEAD_LEN + wire::REFERENCE_POINT_LEN * r.plan.len() + tag,
-                ),
-            };
-            let got = x.bytes;
-            ex.push(x);
-            if got != want {
-                return Err(format!(
-                    "answer of {got} bytes received, a {kind} packet has {want}"
-                ));
-            }
-            Ok(format!(
-                "sample 1 of epoch {e1} answered with a {kind} packet of {got} bytes, reply seq {}",
-                ex[0].answer.header.seq
-            ))
-        })
-    });
-    r.check("answer.echo", s::ANSWER, {
-        let mut res = Ok(());
-        for _ in 0..5 {
-            // Taken a microsecond before it is sent, as a plant's reading may be: the echo
-            // is the sample's time, not the header's send time.
-            let mut q = p.next();
-            q.sample_time_ns = q.header.send_time_ns.saturating_sub(1_000).max(1);
-            match p.ask(&q) {
-                Ok(x) => ex.push(x),
-                Err(e) => {
-                    // An answer that does not echo is still an answer: the cases below
-                    // read its numbers and times; every sample is asked.
-                    ex.extend(p.unechoed.take());
-                    if res.is_ok() {
-                        res = Err(e);
-                    }
-                }
-            }
-        }
-        res.map(|()| {
-            format!(
-                "{} samples, each answered with its number and time echoed",
-                ex.len()
-            )
-        })
-    });
-    r.check("answer.once", s::ANSWER, {
-        if ex.is_empty() {
-            Err("no sample was answered".into())
-        } else {
-            match p.link.recv(p.link.silence()) {
-                Some(x) => Err(format!("a second answer: {}", p.describe(&x.bytes))),
-                None => Ok(format!(
-                    "{} samples, {} answers, none repeated",
-                    ex.len(),
-                    ex.len()
-                )),
-            }
-        }
-    });
+    let e1 = seq::session_start(&mut p, &mut r, &mut ex);
+    r.check("answer.echo", s::ANSWER, seq::answer_echo(&mut p, &mut ex));
+    r.check("answer.once", s::ANSWER, seq::answer_once(&mut p, &ex));
     r.check("answer.every", s::ANSWER, every(&mut p));
     if middleware.tracks_plans() {
         r.check(
@@ -382,131 +300,9 @@ pub fn run(link: Link, path: &Path, goal_radius: f64, middleware: MiddlewareKind
     r.check("reply.seq", s::REPLY_SEQ, cases::reply_seqs(&ex));
     r.check("timestamps", s::TIMESTAMPS, cases::timestamps(&p.link, &ex));
 
-    r.check(
-        "resend.fresh_sample",
-        s::RESEND,
-        (|| {
-            let lost = p.next();
-            p.ask(&lost)?; // its answer is "lost"
-            p.sample_seq += 1; // and the next sample too
-            let fresh = p.next();
-            p.ask(&fresh).map_err(|e| {
-                format!(
-                    "after samples {} and {} were lost: {e}",
-                    lost.sample_seq,
-                    lost.sample_seq + 1
-                )
-            })?;
-            Ok(format!(
-                "after samples {} and {} were lost, sample {} answered",
-                lost.sample_seq,
-                lost.sample_seq + 1,
-                fresh.sample_seq
-            ))
-        })(),
-    );
-    r.check("stale.sample", s::ANSWER, {
-        let old = p.sample_seq - 1;
-        let stale = p.sample_at(old, p.start);
-        let b = p.link.wire(&Packet::Sensor(stale));
-        let live = p.next();
-        p.dropped(&b, &live)
-            .map(|d| format!("sample {old} after {}: {d}", old + 1))
-    });
-    let last = p.next();
-    let last_bytes = p.link.wire(&Packet::Sensor(last));
-    r.check(
-        "duplicate.sample",
-        s::ANSWER,
-        (|| {
-            p.ask_bytes(&last, last_bytes.clone())?;
-            let live = p.next();
-            p.dropped(&last_bytes, &live)
-                .map(|d| format!("the same datagram twice: {d}"))
-        })(),
-    );
-    r.check("stale.seq_jump", s::ANSWER, {
-        let far = p.sample_seq + MAX_JUMP + 1;
-        let jump = p.sample_at(far, p.start);
-        let b = p.link.wire(&Packet::Sensor(jump));
-        let live = p.next();
-        p.dropped(&b, &live)
-            .map(|d| format!("sample_seq +{}: {d}", MAX_JUMP + 1))
-    });
-
-    // Epochs.
-    let e1_next = p.sample_seq + 1;
-    let e2 = e1 + 1_000;
-    p.begin(1, e2);
-    r.check("epoch.new", s::SESSIONS, {
-        let q = p.next();
-        p.ask(&q)
-            .map(|_| format!("sample 1 of a new epoch {e2} answered in that epoch"))
-            .map_err(|e| format!("sample 1 of a new epoch {e2}: {e}"))
-    });
-    r.check("epoch.old", s::SESSIONS, {
-        p.epoch = e1;
-        let old = p.sample_at(e1_next, p.start);
-        p.epoch = e2;
-        let b = p.link.wire(&Packet::Sensor(old));
-        if p.link.keyed() {
-            let live = p.next();
-            p.dropped(&b, &live)
-                .map(|d| format!("keyed, a sample of the older epoch: {d}"))
-        } else {
-            p.ask_bytes(&old, b).map(|_| {
-                "unkeyed, a sample of the older epoch starts a new session: answered in it".into()
-            })
-        }
-    });
-    p.begin(1, e2 + 1_000);
-    r.check(
-        "session.plant_id",
-        s::SESSIONS,
-        (|| {
-            let q = p.next();
-            p.ask(&q)?;
-            let epoch = p.epoch;
-            let (keep_seq, keep_sample) = (p.sample_seq, p.plant_id);
-            p.begin(keep_sample + 1, epoch);
-            let other = p.next();
-            p.ask(&other).map_err(|e| {
-                format!(
-                    "plant {} beside plant {keep_sample} on one address: {e}",
-                    keep_sample + 1
-                )
-            })?;
-            p.begin(keep_sample, epoch);
-            p.sample_seq = keep_seq;
-            let again = p.next();
-            p.ask(&again)?;
-            Ok(format!(
-                "plant {} and plant {} on one address: separate sessions, both answered",
-                keep_sample,
-                keep_sample + 1
-            ))
-        })(),
-    );
-
-    // Every malformed class: the sample it breaks is then sent intact.
-    for id in craft::CLASSES {
-        let live = {
-            let n = p.sample_seq + 1;
-            p.sample_at(n, p.start)
-        };
-        let other = Packet::Control(example_control());
-        let section = if id == "malformed.bad_version" || id == "malformed.unknown_kind" {
-            s::VERSIONS
-        } else {
-            s::CHECKS
-        };
-        // No case where no sample can reach the class: a sensor packet of the right length
-        // has no bits the codec rejects, so `malformed` has nothing to check here.
-        if let Some(b) = craft::malformed(id, &Packet::Sensor(live), &other, p.link.key()) {
-            p.sample_seq += 1;
-            r.check(id, section, p.dropped(&b, &live));
-        }
-    }
+    seq::freshness_cases(&mut p, &mut r);
+    seq::epoch_cases(&mut p, &mut r, e1);
+    seq::malformed_cases(&mut p, &mut r);
 
     if p.link.keyed() {
         // A keyed controller answers a new session's first contact with a cookie reply
@@ -526,21 +322,5 @@ pub fn run(link: Link, path: &Path, goal_radius: f64, middleware: MiddlewareKind
     cases::auth_cases(&mut p, &mut r);
     super::controller_cookie::cookie_cases(&mut p, &mut r);
     cases::done_cases(&mut p, path, goal_radius, &mut r);
-    if p.link.heard == 0 {
-        // Every case failed for one reason: say it once.
-        let at = p.link.peer().map_or("?".into(), |a| a.to_string());
-        let strangers = match p.link.strangers {
-            0 => String::new(),
-            n => format!(" ({n} datagrams came from other addresses)"),
-        };
-        return Report::unreachable(
-            Role::Controller,
-            format!(
-                "nothing answers at {at}: no datagram came back to {} samples{strangers}; is \
-                 the controller running and listening there, with the same --key-file?",
-                p.seq
-            ),
-        );
-    }
-    r
+    seq::unreachable(&p).unwrap_or(r)
 }

@@ -16,6 +16,7 @@ mod controller_amplification;
 mod controller_cases;
 mod controller_cookie;
 mod controller_reference;
+mod controller_sequence;
 mod craft;
 mod expect;
 mod link;
@@ -23,6 +24,7 @@ mod plant;
 mod plant_cases;
 mod plant_goal;
 mod plant_reference;
+mod plant_sequence;
 
 use anyhow::Context;
 use clap::{Args, Subcommand};

@@ -7,11 +7,10 @@
 //! answer with other speeds: a plant that took the bad one shows it.
 
 use super::case::{section as s, Report};
-use super::craft;
 use super::expect::Role;
 use super::link::{ms, Link};
 use super::plant_cases as cases;
-use super::plant_reference;
+use super::plant_sequence as seq;
 use common::path::Path;
 use common::scenario::MiddlewareKind;
 use proto::geom::Command;
@@ -256,269 +255,20 @@ pub fn run(
         gone: false,
         periodic,
     };
-    let first = match c.sample(FIRST_WAIT) {
-        Ok(f) => f,
-        Err(e) if c.link.heard == 0 => {
-            let at = c.link.local_addr();
-            return Report::unreachable(
-                Role::Plant,
-                format!(
-                    "nothing arrived at {at} ({e}): is the plant under test running, with \
-                     --controller {at}?"
-                ),
-            );
-        }
-        Err(e) => {
-            r.check("session.start", s::SESSIONS, Err(e));
-            return r;
-        }
+    let Some(first) = seq::first_sample(&mut c, &mut r) else {
+        return r;
     };
-    r.check("sample_seq.first", s::SAMPLING, {
-        let n = first.p.sample_seq;
-        if n == 1 {
-            Ok("the first sample is numbered 1".into())
-        } else {
-            Err(format!("the first sample is numbered {n}, not 1"))
-        }
-    });
-    r.check("session.start", s::SESSIONS, {
-        let p = first.p;
-        if p.applied_sample_seq != 0 || p.rtt_sample_seq != 0 {
-            Err(format!(
-                "first sample {} reports command {} and RTT {} before any answer",
-                p.sample_seq, p.applied_sample_seq, p.rtt_sample_seq
-            ))
-        } else {
-            Ok(format!(
-                "plant {} epoch {}: sample {}, nothing applied yet",
-                p.header.plant_id, p.header.epoch, p.sample_seq
-            ))
-        }
-    });
-
-    if let Some(period) = periodic {
-        r.not_applicable("stop_and_wait", s::SAMPLING, "the periodic loop (§11.5)");
-        r.not_applicable(
-            "resend",
-            s::RESEND,
-            "the periodic loop sends no resends (§11.5)",
-        );
-        let sampled = cases::periodic_sampling(&mut c, &first, period);
-        r.check("periodic.sampling", s::LOOP_PERIODIC, sampled);
-    } else {
-        // Unanswered: the plant waits for its resend timeout, then sends a fresh sample.
-        let resent = c.sample(SAMPLE_WAIT);
-        let gap = resent.as_ref().map(|n| spacing(&first, n));
-        r.check(
-            "stop_and_wait",
-            s::SAMPLING,
-            match &gap {
-                Ok(g) if *g >= MIN_RESEND => {
-                    Ok(format!("unanswered, the next sample came {} later", ms(*g)))
-                }
-                Ok(g) => Err(format!(
-                    "a new sample {} after an unanswered one, before any resend timeout",
-                    ms(*g)
-                )),
-                Err(e) => Err(format!("after an unanswered sample: {e}")),
-            },
-        );
-        r.check(
-            "resend",
-            s::RESEND,
-            match &resent {
-                Ok(n)
-                    if n.p.sample_seq > first.p.sample_seq
-                        && n.p.sample_time_ns > first.p.sample_time_ns
-                        && n.p.applied_sample_seq == 0 =>
-                {
-                    Ok(format!(
-                        "fresh sample {} (was {}) after {}",
-                        n.p.sample_seq,
-                        first.p.sample_seq,
-                        ms(n.at - first.at)
-                    ))
-                }
-                Ok(n) => Err(format!(
-                    "resent sample {} time {} after sample {} time {} (a resend is a fresh sample)",
-                    n.p.sample_seq, n.p.sample_time_ns, first.p.sample_seq, first.p.sample_time_ns
-                )),
-                Err(e) => Err(e.clone()),
-            },
-        );
-        if resent.is_err() {
-            return r;
-        }
-        r.not_applicable(
-            "periodic.sampling",
-            s::LOOP_PERIODIC,
-            "the stop-and-wait loop",
-        );
+    if !seq::sampling(&mut c, &mut r, &first, periodic) {
+        return r;
     }
-
     // Answered after HOLD: applied, and its round trip reported.
     let applied = cases::applied_and_timed(&mut c, &mut r);
     r.check("command.applied", s::ACCEPT, applied);
-
-    let mut goods = (1..).map(|i| Command::new(0.0, 0.01 * i as f64));
-    let mut next_good = || goods.next().unwrap_or(Command::STOP);
-
-    let bad_to = |c: &mut Controller, f: &dyn Fn(&mut ControlPacket)| {
-        let m = *c.log.last().unwrap_or(&first);
-        let mut x = c.answer(&m, BAD, 0);
-        f(&mut x);
-        (m, x)
-    };
-    {
-        // An answer to a sample older than the one the held command answered: in the
-        // stop-and-wait loop the sample before the outstanding one, in the periodic loop
-        // the one before the held command's (§11.5: superseded).
-        let held = c.log.last().map_or(0, |l| l.p.applied_sample_seq);
-        let prev = match periodic {
-            Some(_) => *c
-                .log
-                .iter()
-                .find(|l| l.p.sample_seq + 1 == held)
-                .unwrap_or(&c.log[0]),
-            None => c.log[c.log.len() - 2],
-        };
-        let x = c.answer(&prev, BAD, 0);
-        let b = c.link.wire(&Packet::Control(x));
-        r.check(
-            "stale.command",
-            s::ACCEPT,
-            c.refused(&b, next_good()).map(|d| {
-                format!(
-                    "an answer to sample {} after one to a later sample: {d}",
-                    prev.p.sample_seq
-                )
-            }),
-        );
-    }
-    r.check(
-        "duplicate.command",
-        s::ACCEPT,
-        match periodic {
-            Some(_) => cases::duplicate_periodic(&mut c, next_good(), next_good()),
-            None => cases::duplicate(&mut c, next_good()),
-        },
-    );
-    {
-        let (_, x) = bad_to(&mut c, &|x| x.echo_sample_time_ns += 1);
-        let b = c.link.wire(&Packet::Control(x));
-        r.check("echo.mismatch", s::ACCEPT, c.refused(&b, next_good()));
-    }
-    {
-        let (_, x) = bad_to(&mut c, &|x| x.echo_sample_seq += 5);
-        let b = c.link.wire(&Packet::Control(x));
-        r.check("echo.unknown_sample", s::ACCEPT, c.refused(&b, next_good()));
-    }
-    {
-        let (_, x) = bad_to(&mut c, &|x| x.header.epoch = x.header.epoch.wrapping_add(1));
-        let b = c.link.wire(&Packet::Control(x));
-        r.check("epoch.wrong", s::SESSIONS, c.refused(&b, next_good()));
-    }
-    {
-        let (_, x) = bad_to(&mut c, &|x| {
-            x.header.plant_id = x.header.plant_id.wrapping_add(1)
-        });
-        let b = c.link.wire(&Packet::Control(x));
-        r.check("plant_id.wrong", s::SESSIONS, c.refused(&b, next_good()));
-    }
-    for id in craft::CLASSES {
-        let (m, x) = bad_to(&mut c, &|_| {});
-        let section = if id == "malformed.bad_version" || id == "malformed.unknown_kind" {
-            s::VERSIONS
-        } else {
-            s::CHECKS
-        };
-        match craft::malformed(id, &Packet::Control(x), &Packet::Sensor(m.p), c.link.key()) {
-            Some(b) => {
-                let good = next_good();
-                r.check(id, section, c.refused(&b, good));
-            }
-            None => r.not_applicable(id, section, "no such datagram"),
-        }
-    }
-    if let Some(key) = c.link.key().cloned() {
-        let (_, x) = bad_to(&mut c, &|_| {});
-        let b = craft::unsealed(&Packet::Control(x));
-        r.check("auth.unauthenticated", s::AUTH, c.refused(&b, next_good()));
-        let (_, x) = bad_to(&mut c, &|_| {});
-        let flipped = craft::flipped_tag(&Packet::Control(x), &key);
-        let foreign = craft::foreign_tag(&Packet::Control(x));
-        c.link.send_bytes(&flipped);
-        r.check(
-            "auth.bad_tag",
-            s::AUTH,
-            c.refused(&foreign, next_good())
-                .map(|d| format!("a flipped tag bit and another key's tag: {d}")),
-        );
-        let used = c.seq;
-        let (_, x) = bad_to(&mut c, &|x| x.header.seq = used);
-        let b = c.link.wire(&Packet::Control(x));
-        r.check(
-            "auth.replay",
-            s::REPLAY,
-            c.refused(&b, next_good())
-                .map(|d| format!("header seq {used} reused: {d}")),
-        );
-        r.not_applicable("auth.sealed_without_key", s::AUTH, "the plant has a key");
-    } else {
-        for id in ["auth.unauthenticated", "auth.bad_tag"] {
-            r.not_applicable(id, s::AUTH, "no --key-file");
-        }
-        r.not_applicable("auth.replay", s::REPLAY, "no --key-file");
-        let (_, x) = bad_to(&mut c, &|_| {});
-        let b = craft::sealed_with_example_key(&Packet::Control(x));
-        r.check(
-            "auth.sealed_without_key",
-            s::AUTH,
-            c.refused(&b, next_good()),
-        );
-    }
-    if middleware.tracks_plans() {
-        r.check(
-            "reference.applied",
-            s::REFERENCE,
-            plant_reference::applied(&mut c),
-        );
-    } else {
-        let why = format!("the scenario's middleware, {middleware}, sends no plans");
-        r.not_applicable("reference.applied", s::REFERENCE, &why);
-    }
-    // Every plant drops a malformed kind 3, whether it tracks plans or not (§19.2).
-    let refused = plant_reference::malformed(&mut c).and_then(|bad| {
-        let mut seen = Vec::new();
-        for (what, b) in bad {
-            let d = c
-                .refused(&b, next_good())
-                .map_err(|e| format!("{what}: {e}"))?;
-            seen.push(format!("{what}: {d}"));
-        }
-        Ok(seen.join("; "))
-    });
-    r.check("reference.malformed", s::REFERENCE, refused);
-    r.check("header.seq", s::HEADER, cases::numbering(&c.log));
-    r.check("watchdog", s::WATCHDOG, cases::watchdog(&mut c));
-    match goal {
-        // The run ends at the goal, so FLAG_DONE cannot be tried after it.
-        Some((path, radius)) => {
-            r.not_applicable("done.stop", s::DONE, "--to-goal: the run ends at the goal");
-            r.check(
-                "goal",
-                s::DONE,
-                super::plant_goal::goal(&mut c, path, radius),
-            );
-        }
-        None => {
-            r.check("done.stop", s::DONE, cases::done(&mut c));
-            r.not_applicable(
-                "goal",
-                s::DONE,
-                "without --to-goal: the run ends with FLAG_DONE",
-            );
-        }
-    }
+    let mut goods = seq::Goods::new();
+    seq::refused_answers(&mut c, &mut r, &first, periodic, &mut goods);
+    seq::malformed(&mut c, &mut r, &first, &mut goods);
+    seq::auth(&mut c, &mut r, &first, &mut goods);
+    seq::reference(&mut c, &mut r, middleware, &mut goods);
+    seq::end(&mut c, &mut r, goal);
     r
 }

@@ -10,8 +10,8 @@
 //! would. After the fuzzing a third plant runs a whole session ([`valid_session`]).
 
 use super::mutate::Mutator;
-use super::watch::{self, Rss, WARM_UP};
-use super::{drops_total, numbers, Common, FuzzReport, ValidRun, ANSWER_WAIT, RSS_GROWTH_MAX_KB};
+use super::watch::{self, Watch};
+use super::{drops_total, numbers, Common, FuzzReport, ValidRun, ANSWER_WAIT};
 use common::plant_core::{secs_to_ns, LoopMode, PlantCore};
 use common::scenario::Resolved;
 use proto::auth::{self, Key};
@@ -91,6 +91,17 @@ impl Session {
     fn restart(&mut self) {
         *self = Session::new(self.plant_id, self.epoch + 1);
     }
+
+    /// At a settled point: a session the mutants left unanswerable starts a new epoch
+    /// (true then); either way the next window starts unheard.
+    fn renew(&mut self) -> bool {
+        let dead = !self.heard;
+        if dead {
+            self.restart();
+        }
+        self.heard = false;
+        dead
+    }
 }
 
 struct Fuzzer {
@@ -110,6 +121,37 @@ struct Fuzzer {
 }
 
 impl Fuzzer {
+    fn new(socket: UdpSocket, target: SocketAddr, resolved: &Resolved, epoch: u64) -> Self {
+        Fuzzer {
+            socket,
+            target,
+            key: resolved.key.clone(),
+            origin: Instant::now(),
+            pose: resolved.path.start_pose(),
+            probe: Session::new(PROBE_ID, epoch),
+            fuzzed: Session::new(FUZZED_ID, epoch),
+            sent: 0,
+            received: 0,
+            probes: 0,
+            probes_answered: 0,
+            probe_faults: Vec::new(),
+        }
+    }
+
+    /// Count what still arrives from the target within 50 ms (answers to the last mutants
+    /// are all in: the probe came after them).
+    fn count_late(&mut self) {
+        let _ = self
+            .socket
+            .set_read_timeout(Some(Duration::from_millis(50)));
+        let mut buf = [0u8; 2048];
+        while let Ok((_, from)) = self.socket.recv_from(&mut buf) {
+            if from == self.target {
+                self.received += 1;
+            }
+        }
+    }
+
     fn now_ns(&self) -> u64 {
         (self.origin.elapsed().as_nanos() as u64).max(1)
     }
@@ -146,6 +188,21 @@ impl Fuzzer {
         let b = self.seal(&s, self.fuzzed.cookie.as_ref());
         self.send(&b);
         s
+    }
+
+    /// One round: now and then a pause first, the fuzzed session's next valid sample and
+    /// `n` mutants of it (now and then spread out), then the next probe sample. Returns
+    /// the mutants sent.
+    fn round(&mut self, m: &mut Mutator, n: u32) -> u64 {
+        if m.rng.gen_range(0..64) == 0 {
+            std::thread::sleep(Duration::from_micros(m.rng.gen_range(100..20_000)));
+        }
+        let spread = m.rng.gen_range(0..16) == 0;
+        let base = Packet::Sensor(self.send_fuzzed());
+        let cookie = self.fuzzed.cookie;
+        let sent = m.burst(&base, cookie.as_ref(), n, spread, |b| self.send(b));
+        self.send_probe();
+        sent
     }
 
     /// Handle what arrives until every probe sample is answered or [`ANSWER_WAIT`] passes
@@ -246,28 +303,9 @@ pub fn run(target: SocketAddr, resolved: &Resolved, c: &Common) -> anyhow::Resul
     .parse()?;
     let loop_mode = resolved.scenario.plant.loop_mode;
     let epoch = 1_000 + c.seed;
-    let mut f = Fuzzer {
-        socket: UdpSocket::bind(bind)?,
-        target,
-        key: resolved.key.clone(),
-        origin: Instant::now(),
-        pose: resolved.path.start_pose(),
-        probe: Session::new(PROBE_ID, epoch),
-        fuzzed: Session::new(FUZZED_ID, epoch),
-        sent: 0,
-        received: 0,
-        probes: 0,
-        probes_answered: 0,
-        probe_faults: Vec::new(),
-    };
+    let mut f = Fuzzer::new(UdpSocket::bind(bind)?, target, resolved, epoch);
     let mut m = Mutator::new(c.seed, f.key.clone(), OTHER_IDS);
-    let mut report = FuzzReport {
-        target: "controller",
-        loop_mode: loop_mode.to_string(),
-        keyed: f.key.is_some(),
-        seed: c.seed,
-        ..FuzzReport::default()
-    };
+    let mut report = FuzzReport::new("controller", loop_mode, f.key.is_some(), c.seed);
     // The valid sessions start: the probe answered, the fuzzed session's first sample.
     f.send_probe();
     if !f.settle() {
@@ -277,32 +315,15 @@ pub fn run(target: SocketAddr, resolved: &Resolved, c: &Common) -> anyhow::Resul
         ));
         return Ok(report);
     }
-    let mut rss = c.pid.map(Rss::new);
-    let warm_at = (c.datagrams as f64 * WARM_UP) as u64;
+    let mut watch = Watch::new(c.pid, c.datagrams);
     let started = Instant::now();
     let (mut round, mut mutants, mut restarts) = (0u64, 0u64, 0u64);
-    let mut warm = false;
     while mutants < c.datagrams {
         round += 1;
-        // Timing: now and then a pause before the round, or the burst spread out.
-        let pause = m.rng.gen_range(0..64) == 0;
-        if pause {
-            std::thread::sleep(Duration::from_micros(m.rng.gen_range(100..20_000)));
-        }
-        let spread = m.rng.gen_range(0..16) == 0;
-        let base = f.send_fuzzed();
-        let cookie = f.fuzzed.cookie;
-        for _ in 0..c.burst.min((c.datagrams - mutants) as u32) {
-            let b = m.mutant(&Packet::Sensor(base), cookie.as_ref());
-            m.remember(&b);
-            f.send(&b);
-            mutants += 1;
-            if spread {
-                std::thread::sleep(Duration::from_micros(50));
-            }
-        }
-        f.send_probe();
-        if loop_mode == LoopMode::StopAndWait || round % PERIODIC_WINDOW == 0 {
+        let n = c.burst.min((c.datagrams - mutants) as u32);
+        mutants += f.round(&mut m, n);
+        let settle = loop_mode == LoopMode::StopAndWait || round % PERIODIC_WINDOW == 0;
+        if settle {
             if !f.settle() {
                 report.failures.push(format!(
                     "after {mutants} mutants the controller stopped answering the valid session ({} probe samples unanswered for {:?})",
@@ -311,26 +332,11 @@ pub fn run(target: SocketAddr, resolved: &Resolved, c: &Common) -> anyhow::Resul
                 ));
                 break;
             }
-            // A fuzzed session the mutants left unanswerable starts a new epoch.
-            if !f.fuzzed.heard {
-                f.fuzzed.restart();
-                restarts += 1;
-            }
-            f.fuzzed.heard = false;
+            restarts += u64::from(f.fuzzed.renew());
         }
-        if let Some(r) = rss.as_mut() {
-            if !warm && mutants >= warm_at {
-                warm = true;
-                r.look(true);
-            } else if round % 64 == 0 {
-                r.look(false);
-            }
-            if r.exited {
-                report
-                    .failures
-                    .push(format!("pid {} exited during the fuzzing", r.pid));
-                break;
-            }
+        if let Err(e) = watch.round(round, mutants) {
+            report.failures.push(e);
+            break;
         }
     }
     if !f.settle() && report.failures.is_empty() {
@@ -338,10 +344,7 @@ pub fn run(target: SocketAddr, resolved: &Resolved, c: &Common) -> anyhow::Resul
             .failures
             .push("the last probe samples were not answered".into());
     }
-    report.fuzz_seconds = started.elapsed().as_secs_f64();
-    report.mutants = mutants;
-    report.datagrams_per_s = f.sent as f64 / report.fuzz_seconds.max(1e-9);
-    report.by_class = m.made.clone();
+    report.fuzzed(started, mutants, f.sent, &m);
     report.probes = f.probes;
     report.probes_answered = f.probes_answered;
     report.failures.append(&mut f.probe_faults);
@@ -357,27 +360,10 @@ pub fn run(target: SocketAddr, resolved: &Resolved, c: &Common) -> anyhow::Resul
             .push("a valid session after the fuzzing did not reach the goal".into());
     }
     report.valid_after = valid;
-    if let Some(r) = rss.as_mut() {
-        r.look(false);
-        if r.exited {
-            report.failures.push(format!("pid {} exited", r.pid));
-        } else if r.growth_kb >= RSS_GROWTH_MAX_KB {
-            report.failures.push(format!(
-                "RSS grew {} kB after the warm-up (at most {RSS_GROWTH_MAX_KB})",
-                r.growth_kb
-            ));
-        }
-    }
+    let (rss, failure) = watch.finish();
+    report.failures.extend(failure);
     report.rss = rss;
-    // Anything still arriving (answers to the last mutants are all in: the probe came
-    // after them).
-    let _ = f.socket.set_read_timeout(Some(Duration::from_millis(50)));
-    let mut buf = [0u8; 2048];
-    while let Ok((_, from)) = f.socket.recv_from(&mut buf) {
-        if from == target {
-            f.received += 1;
-        }
-    }
+    f.count_late();
     report.sent = f.sent;
     report.received = f.received;
     report.peer_kernel_drops = watch::kernel_drops(target.port()).unwrap_or(0);

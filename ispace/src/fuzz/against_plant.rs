@@ -9,8 +9,8 @@
 //! datagram the fuzzer sent, each taken or dropped with a reason.
 
 use super::mutate::Mutator;
-use super::watch::{self, Rss, WARM_UP};
-use super::{drops_total, numbers, Common, FuzzReport, ValidRun, ANSWER_WAIT, RSS_GROWTH_MAX_KB};
+use super::watch::{self, Watch};
+use super::{drops_total, numbers, Common, FuzzReport, ValidRun, ANSWER_WAIT};
 use common::controller_core::ControllerCore;
 use proto::auth;
 use proto::geom::Command;
@@ -80,6 +80,45 @@ impl Fuzzer {
         }
     }
 
+    /// The valid answer to `sample`, numbered `seq`: the command `(0, 0)`.
+    fn answer(&self, sample: &SensorPacket, seq: u64) -> ControlPacket {
+        let now = self.now_ns();
+        ControlPacket {
+            header: Header {
+                plant_id: sample.header.plant_id,
+                epoch: sample.header.epoch,
+                seq,
+                send_time_ns: now,
+            },
+            echo_sample_seq: sample.sample_seq,
+            echo_sample_time_ns: sample.sample_time_ns,
+            cmd: Command::STOP,
+            ctrl_recv_ns: now,
+            ctrl_send_ns: now,
+            flags: 0,
+        }
+    }
+
+    /// `answer` on the wire, sealed when keyed.
+    fn seal(&self, answer: &ControlPacket) -> Vec<u8> {
+        let mut valid = Vec::with_capacity(MAX_DATAGRAM);
+        wire::encode(&Packet::Control(*answer), &mut valid);
+        if let Some(k) = &self.key {
+            auth::seal(k, &mut valid);
+        }
+        valid
+    }
+
+    /// The plant's next sample within twice [`ANSWER_WAIT`], what is not one passed over.
+    fn next_sample(&mut self) -> Option<SensorPacket> {
+        loop {
+            let b = self.recv(ANSWER_WAIT * 2)?;
+            if let Some(s) = self.sample(&b) {
+                return Some(s);
+            }
+        }
+    }
+
     fn sample(&self, b: &[u8]) -> Option<SensorPacket> {
         match auth::decode_with_cookie(self.key.as_deref(), b) {
             Ok((Packet::Sensor(s), _)) => Some(s),
@@ -99,13 +138,7 @@ pub fn run(socket: UdpSocket, resolved: &Resolved, c: &Common) -> anyhow::Result
         received: 0,
         kernel_drops: 0,
     };
-    let mut report = FuzzReport {
-        target: "plant",
-        loop_mode: loop_mode.to_string(),
-        keyed: f.key.is_some(),
-        seed: c.seed,
-        ..FuzzReport::default()
-    };
+    let mut report = FuzzReport::new("plant", loop_mode, f.key.is_some(), c.seed);
     let Some(first) = f.recv(FIRST_WAIT).and_then(|b| f.sample(&b)) else {
         report
             .failures
@@ -113,126 +146,17 @@ pub fn run(socket: UdpSocket, resolved: &Resolved, c: &Common) -> anyhow::Result
         return Ok(report);
     };
     let mut m = Mutator::new(c.seed, f.key.clone(), [2, 3, 4, first.header.plant_id ^ 1]);
-    let mut rss = c.pid.map(Rss::new);
-    let warm_at = (c.datagrams as f64 * WARM_UP) as u64;
+    let mut watch = Watch::new(c.pid, c.datagrams);
     let started = Instant::now();
-    let (mut mutants, mut tx_seq, mut rounds) = (0u64, 0u64, 0u64);
-    let mut warm = false;
-    let mut held: Option<Vec<u8>> = None;
-    let mut sample = first;
-    let mut last_seq = first.sample_seq;
-    let mut wrong_seq = 0u64;
-    while mutants < c.datagrams {
-        rounds += 1;
-        report.probes += 1;
-        tx_seq += if f.key.is_some() { SEQ_AHEAD + 1 } else { 1 };
-        m.seq_cap = tx_seq + SEQ_AHEAD;
-        let now = f.now_ns();
-        let answer = ControlPacket {
-            header: Header {
-                plant_id: sample.header.plant_id,
-                epoch: sample.header.epoch,
-                seq: tx_seq,
-                send_time_ns: now,
-            },
-            echo_sample_seq: sample.sample_seq,
-            echo_sample_time_ns: sample.sample_time_ns,
-            cmd: Command::STOP,
-            ctrl_recv_ns: now,
-            ctrl_send_ns: now,
-            flags: 0,
-        };
-        let mut valid = Vec::with_capacity(MAX_DATAGRAM);
-        wire::encode(&Packet::Control(answer), &mut valid);
-        if let Some(k) = &f.key {
-            auth::seal(k, &mut valid);
-        }
-        // Order and timing: the answer late (periodic), or none (stop-and-wait).
-        let choice = m.rng.gen_range(0..64);
-        match loop_mode {
-            LoopMode::Periodic if choice < 4 && held.is_none() => held = Some(valid),
-            LoopMode::StopAndWait if choice == 0 => {}
-            _ => {
-                f.send(&valid);
-                if let Some(h) = held.take() {
-                    f.send(&h);
-                }
-            }
-        }
-        let spread = m.rng.gen_range(0..16) == 0;
-        for _ in 0..c.burst.min((c.datagrams - mutants) as u32) {
-            let b = m.mutant(&Packet::Control(answer), None);
-            m.remember(&b);
-            f.send(&b);
-            mutants += 1;
-            if spread {
-                std::thread::sleep(Duration::from_micros(50));
-            }
-        }
-        if let Some(r) = rss.as_mut() {
-            if !warm && mutants >= warm_at {
-                warm = true;
-                r.look(true);
-            } else if rounds % 64 == 0 {
-                r.look(false);
-            }
-            if r.exited {
-                report
-                    .failures
-                    .push(format!("pid {} exited during the fuzzing", r.pid));
-                break;
-            }
-        }
-        // The plant's next sample (a resend in the stop-and-wait loop when unanswered).
-        let next = loop {
-            match f.recv(ANSWER_WAIT * 2) {
-                None => break None,
-                Some(b) => {
-                    if let Some(s) = f.sample(&b) {
-                        break Some(s);
-                    }
-                }
-            }
-        };
-        let Some(next) = next else {
-            report.failures.push(format!(
-                "after {mutants} mutants the plant stopped sampling (nothing for {:?})",
-                ANSWER_WAIT * 2
-            ));
-            break;
-        };
-        if next.sample_seq != last_seq + 1 {
-            wrong_seq += 1;
-        } else {
-            report.probes_answered += 1;
-        }
-        last_seq = next.sample_seq;
-        sample = next;
-        if rounds % 16 == 0 {
-            f.look_kernel();
-        }
-    }
-    f.look_kernel();
-    if wrong_seq > 0 {
-        report.failures.push(format!(
-            "{wrong_seq} samples were not numbered one above the last"
-        ));
-    }
-    report.fuzz_seconds = started.elapsed().as_secs_f64();
-    report.mutants = mutants;
-    report.datagrams_per_s = f.sent as f64 / report.fuzz_seconds.max(1e-9);
-    report.by_class = m.made.clone();
-    if let Some(r) = rss.as_mut() {
-        r.look(false);
-        if r.exited {
-            report.failures.push(format!("pid {} exited", r.pid));
-        } else if r.growth_kb >= RSS_GROWTH_MAX_KB {
-            report.failures.push(format!(
-                "RSS grew {} kB after the warm-up (at most {RSS_GROWTH_MAX_KB})",
-                r.growth_kb
-            ));
-        }
-    }
+    let Fuzzed {
+        sample,
+        tx_seq,
+        mut held,
+        mutants,
+    } = campaign(&mut f, &mut m, c, loop_mode, &mut watch, &mut report, first);
+    report.fuzzed(started, mutants, f.sent, &m);
+    let (rss, failure) = watch.finish();
+    report.failures.extend(failure);
     report.rss = rss;
     if report.failures.is_empty() {
         // Held answers go too: every datagram the plant is sent is counted.
@@ -260,6 +184,89 @@ pub fn run(socket: UdpSocket, resolved: &Resolved, c: &Common) -> anyhow::Result
         account(&mut report, resolved, path);
     }
     Ok(report)
+}
+
+/// Where the fuzzing left the session: the plant's last sample, the last answer's seq, an
+/// answer still held back, and the mutants sent.
+struct Fuzzed {
+    sample: SensorPacket,
+    tx_seq: u64,
+    held: Option<Vec<u8>>,
+    mutants: u64,
+}
+
+/// The fuzzing from the plant's `first` sample: each round a valid answer (now and then
+/// late or missing), a burst of its mutants, then the plant's next sample, which must be
+/// numbered one above the last.
+fn campaign(
+    f: &mut Fuzzer,
+    m: &mut Mutator,
+    c: &Common,
+    loop_mode: LoopMode,
+    watch: &mut Watch,
+    report: &mut FuzzReport,
+    first: SensorPacket,
+) -> Fuzzed {
+    let (mut mutants, mut tx_seq, mut rounds) = (0u64, 0u64, 0u64);
+    let mut held: Option<Vec<u8>> = None;
+    let mut sample = first;
+    let mut wrong_seq = 0u64;
+    while mutants < c.datagrams {
+        rounds += 1;
+        report.probes += 1;
+        tx_seq += if f.key.is_some() { SEQ_AHEAD + 1 } else { 1 };
+        m.seq_cap = tx_seq + SEQ_AHEAD;
+        let answer = f.answer(&sample, tx_seq);
+        let valid = f.seal(&answer);
+        // Order and timing: the answer late (periodic), or none (stop-and-wait).
+        let choice = m.rng.gen_range(0..64);
+        match loop_mode {
+            LoopMode::Periodic if choice < 4 && held.is_none() => held = Some(valid),
+            LoopMode::StopAndWait if choice == 0 => {}
+            _ => {
+                f.send(&valid);
+                if let Some(h) = held.take() {
+                    f.send(&h);
+                }
+            }
+        }
+        let spread = m.rng.gen_range(0..16) == 0;
+        let n = c.burst.min((c.datagrams - mutants) as u32);
+        mutants += m.burst(&Packet::Control(answer), None, n, spread, |b| f.send(b));
+        if let Err(e) = watch.round(rounds, mutants) {
+            report.failures.push(e);
+            break;
+        }
+        // The plant's next sample (a resend in the stop-and-wait loop when unanswered).
+        let Some(next) = f.next_sample() else {
+            report.failures.push(format!(
+                "after {mutants} mutants the plant stopped sampling (nothing for {:?})",
+                ANSWER_WAIT * 2
+            ));
+            break;
+        };
+        if next.sample_seq != sample.sample_seq + 1 {
+            wrong_seq += 1;
+        } else {
+            report.probes_answered += 1;
+        }
+        sample = next;
+        if rounds % 16 == 0 {
+            f.look_kernel();
+        }
+    }
+    f.look_kernel();
+    if wrong_seq > 0 {
+        report.failures.push(format!(
+            "{wrong_seq} samples were not numbered one above the last"
+        ));
+    }
+    Fuzzed {
+        sample,
+        tx_seq,
+        held,
+        mutants,
+    }
 }
 
 /// Drive the plant from `sample` on with the scenario's controller core (its replies

@@ -21,6 +21,7 @@ mod watch;
 
 use anyhow::Context;
 use clap::{Args, Subcommand};
+use mutate::Mutator;
 use serde::Serialize;
 use shell::cli::ScenarioArgs;
 use shell::exit::config_err;
@@ -126,6 +127,28 @@ pub struct FuzzReport {
     pub accounted: Option<bool>,
     /// Failed checks, each one line.
     pub failures: Vec<String>,
+}
+
+impl FuzzReport {
+    /// An empty report of a campaign against `target` ("plant" or "controller").
+    pub fn new(target: &'static str, loop_mode: impl ToString, keyed: bool, seed: u64) -> Self {
+        Self {
+            target,
+            loop_mode: loop_mode.to_string(),
+            keyed,
+            seed,
+            ..Self::default()
+        }
+    }
+
+    /// The campaign's figures: `mutants` sent of `m`'s classes since `started`, `sent`
+    /// datagrams in all.
+    pub fn fuzzed(&mut self, started: std::time::Instant, mutants: u64, sent: u64, m: &Mutator) {
+        self.fuzz_seconds = started.elapsed().as_secs_f64();
+        self.mutants = mutants;
+        self.datagrams_per_s = sent as f64 / self.fuzz_seconds.max(1e-9);
+        self.by_class = m.made.clone();
+    }
 }
 
 impl FuzzReport {

@@ -66,6 +66,27 @@ impl Mutator {
         b
     }
 
+    /// `n` mutants of `base` (sealed with `cookie` if any), each remembered and handed to
+    /// `send`; `spread`: 50 us apart instead of back to back.
+    pub fn burst(
+        &mut self,
+        base: &Packet,
+        cookie: Option<&Cookie>,
+        n: u32,
+        spread: bool,
+        mut send: impl FnMut(&[u8]),
+    ) -> u64 {
+        for _ in 0..n {
+            let b = self.mutant(base, cookie);
+            self.remember(&b);
+            send(&b);
+            if spread {
+                std::thread::sleep(std::time::Duration::from_micros(50));
+            }
+        }
+        u64::from(n)
+    }
+
     /// A mutant of `base` (a valid packet of the session, sealed with `cookie` if any).
     pub fn mutant(&mut self, base: &Packet, cookie: Option<&Cookie>) -> Vec<u8> {
         let valid = self.seal(base, cookie);

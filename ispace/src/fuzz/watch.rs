@@ -1,6 +1,7 @@
 //! The process under fuzzing, watched from outside: whether it still runs and its
 //! resident memory (`/proc/PID/status`), and the report it writes when it stops.
 
+use super::RSS_GROWTH_MAX_KB;
 use serde::Serialize;
 use std::path::Path;
 use std::time::{Duration, Instant};
@@ -67,6 +68,61 @@ impl Rss {
             }
             None => self.exited = true,
         }
+    }
+}
+
+/// The target's memory through a fuzzing campaign of `datagrams` mutants: its baseline at
+/// the end of the warm-up ([`WARM_UP`]), a look every 64 rounds, and the last look after.
+pub struct Watch {
+    rss: Option<Rss>,
+    warm_at: u64,
+    warm: bool,
+}
+
+impl Watch {
+    /// Watch `pid` (nothing without one).
+    pub fn new(pid: Option<u32>, datagrams: u64) -> Self {
+        Self {
+            rss: pid.map(Rss::new),
+            warm_at: (datagrams as f64 * WARM_UP) as u64,
+            warm: false,
+        }
+    }
+
+    /// After round `round`, with `mutants` sent so far: the failure when the process exited.
+    pub fn round(&mut self, round: u64, mutants: u64) -> Result<(), String> {
+        let Some(r) = self.rss.as_mut() else {
+            return Ok(());
+        };
+        if !self.warm && mutants >= self.warm_at {
+            self.warm = true;
+            r.look(true);
+        } else if round.is_multiple_of(64) {
+            r.look(false);
+        }
+        if r.exited {
+            return Err(format!("pid {} exited during the fuzzing", r.pid));
+        }
+        Ok(())
+    }
+
+    /// The last look, after the fuzzing: the figures, and the failure when the process
+    /// exited or grew [`RSS_GROWTH_MAX_KB`] or more after the warm-up.
+    pub fn finish(mut self) -> (Option<Rss>, Option<String>) {
+        let failure = self.rss.as_mut().and_then(|r| {
+            r.look(false);
+            if r.exited {
+                Some(format!("pid {} exited", r.pid))
+            } else if r.growth_kb >= RSS_GROWTH_MAX_KB {
+                Some(format!(
+                    "RSS grew {} kB after the warm-up (at most {RSS_GROWTH_MAX_KB})",
+                    r.growth_kb
+                ))
+            } else {
+                None
+            }
+        });
+        (self.rss, failure)
     }
 }
 
