@@ -258,7 +258,7 @@ fn memory_stays_flat_under_traffic() {
         "127.0.0.1:0",
         &ca.to_string(),
         &[
-            "--source-rate",
+            "--max-rate-per-source",
             "1000000",
             "--rtt",
             "const:0.001",

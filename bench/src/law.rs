@@ -265,7 +265,7 @@ pub fn run(datagrams: usize, rate: f64) -> anyhow::Result<Vec<Row>> {
     // The bench's one sender is one source far beyond a plant's rate: the per-source
     // limit is set to the whole offered rate (a second's worth at once), so the law is
     // the only thing that delays or drops.
-    .args(["--source-rate", &format!("{rate:.0}")])
+    .args(["--max-rate-per-source", &format!("{rate:.0}")])
     .arg("--record")
     .arg(&record)
     .arg("--report-json")

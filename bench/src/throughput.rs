@@ -125,7 +125,7 @@ fn proxy_run(
         "--queue",
         "1000000",
         // The blast is one source far beyond a plant's rate.
-        "--source-rate",
+        "--max-rate-per-source",
         "1000000000",
     ])
     .args(extra)

@@ -1,6 +1,6 @@
 //! Token buckets: [`Bucket`], and [`SourceRate`], one bucket per source in a bounded
-//! table (the controller's `--source-rate` and netem-proxy's). No clock: `now` is the
-//! caller's, in seconds.
+//! table (the controller's `--source-rate` and netem-proxy's `--max-rate-per-source`). No
+//! clock: `now` is the caller's, in seconds.
 
 use std::collections::HashMap;
 use std::hash::Hash;

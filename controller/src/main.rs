@@ -129,3 +129,9 @@ fn real_main(cli: Cli) -> anyhow::Result<()> {
     }
     Ok(())
 }
+
+#[cfg(test)]
+#[test]
+fn no_two_flags_clash() {
+    shell::cli::assert_no_flag_clashes::<Cli>();
+}

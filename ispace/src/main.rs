@@ -93,7 +93,9 @@ fn main() -> ExitCode {
 mod tests {
     #[test]
     fn the_command_line_is_consistent() {
-        // No two flags clash (the impairment flags are flattened in from netem-proxy).
+        // No two flags clash in any subcommand (the scenario's flags are flattened into
+        // most of them): checked in release too, and by clap in debug builds.
+        shell::cli::assert_no_flag_clashes::<super::Cli>();
         <super::Cli as clap::CommandFactory>::command().debug_assert();
     }
 }

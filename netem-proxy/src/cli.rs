@@ -78,9 +78,10 @@ pub struct ServeArgs {
     #[arg(long, default_value_t = 64)]
     pub max_flows_per_source: usize,
     /// Most datagrams a second from one source IP address (an IPv6 /64); more are
-    /// dropped (source_rate).
+    /// dropped (source_rate). Not the scenario's `--source-rate`, which is the
+    /// controller's.
     #[arg(long, default_value_t = 10_000.0)]
-    pub source_rate: f64,
+    pub max_rate_per_source: f64,
     /// Larger datagrams are dropped (bytes, at most 65507).
     #[arg(long, default_value_t = 2048)]
     pub max_datagram: usize,
@@ -182,7 +183,7 @@ impl ServeArgs {
             record: self.record.clone(),
             max_flows: self.max_flows,
             max_flows_per_source: self.max_flows_per_source,
-            source_rate: self.source_rate,
+            source_rate: self.max_rate_per_source,
             max_datagram: self.max_datagram,
             idle_timeout: Duration::from_secs_f64(idle),
             spin_margin: Duration::from_micros(self.spin_us),
@@ -387,6 +388,11 @@ mod tests {
 
     fn parse(args: &[&str]) -> Result<Cli, clap::Error> {
         Cli::try_parse_from(std::iter::once("netem-proxy").chain(args.iter().copied()))
+    }
+
+    #[test]
+    fn no_two_flags_clash() {
+        shell::cli::assert_no_flag_clashes::<Cli>();
     }
 
     #[test]

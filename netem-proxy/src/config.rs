@@ -51,7 +51,7 @@ pub struct ProxyConfig {
     /// Flows one source IP address (an IPv6 /64) may hold (`--max-flows-per-source`); a new
     /// client address beyond them is dropped as `source_flow_cap`.
     pub max_flows_per_source: usize,
-    /// Datagrams a second one source IP address (an IPv6 /64) may send (`--source-rate`);
+    /// Datagrams a second one source IP address (an IPv6 /64) may send (`--max-rate-per-source`);
     /// more are dropped as `source_rate`.
     pub source_rate: f64,
     /// Larger datagrams are dropped as `oversize` (`--max-datagram`, <= 65507).
@@ -121,7 +121,7 @@ impl ProxyConfig {
         }
         if self.source_rate.is_nan() || self.source_rate < 1.0 {
             return bad(format!(
-                "--source-rate must be at least 1 datagram a second (got {})",
+                "--max-rate-per-source must be at least 1 datagram a second (got {})",
                 self.source_rate
             ));
         }

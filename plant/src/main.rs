@@ -407,3 +407,9 @@ fn default_epoch() -> u64 {
         .unwrap_or(0);
     nanos.max(1)
 }
+
+#[cfg(test)]
+#[test]
+fn no_two_flags_clash() {
+    shell::cli::assert_no_flag_clashes::<Cli>();
+}

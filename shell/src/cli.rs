@@ -400,6 +400,38 @@ impl NetworkFlags {
     }
 }
 
+/// Flags of `cmd` or of any of its subcommands that clash: two arguments with one id, one
+/// `--long` or one `-s`. clap checks the same only in debug builds; this runs in any, so
+/// the release test suite catches a clash that flattening argument groups brings.
+pub fn flag_clashes(cmd: &clap::Command) -> Vec<String> {
+    let mut out = Vec::new();
+    let name = cmd.get_name();
+    let mut seen: Vec<(String, String)> = Vec::new();
+    for a in cmd.get_arguments() {
+        let keys = [
+            Some(format!("id {}", a.get_id())),
+            a.get_long().map(|l| format!("--{l}")),
+            a.get_short().map(|c| format!("-{c}")),
+        ];
+        for k in keys.into_iter().flatten() {
+            match seen.iter().find(|(key, _)| *key == k) {
+                Some((_, other)) => out.push(format!("{name}: {k} is {other} and {}", a.get_id())),
+                None => seen.push((k, a.get_id().to_string())),
+            }
+        }
+    }
+    for sub in cmd.get_subcommands() {
+        out.extend(flag_clashes(sub));
+    }
+    out
+}
+
+/// Panic with every clash of `C`'s command line ([`flag_clashes`]): each binary's test.
+pub fn assert_no_flag_clashes<C: clap::CommandFactory>() {
+    let clashes = flag_clashes(&C::command());
+    assert!(clashes.is_empty(), "flags that clash: {clashes:?}");
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -60,7 +60,7 @@ impl<K: Eq + Hash + Clone, D: DelaySource> ProxyCore<K, D> {
 
     /// Let one source (`source_of` of a client key) send at most `rate` datagrams a second
     /// (a second's worth at once); beyond it they are dropped as `source_rate` before any
-    /// flow, impairment or queue work (netem-proxy: `--source-rate`). Replies from
+    /// flow, impairment or queue work (netem-proxy: `--max-rate-per-source`). Replies from
     /// upstream are not counted.
     pub fn rate_per_source(mut self, source_of: fn(&K) -> std::net::IpAddr, rate: f64) -> Self {
         self.source_rate = Some((source_of, rate));

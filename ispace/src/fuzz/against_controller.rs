@@ -302,10 +302,15 @@ pub fn run(target: SocketAddr, resolved: &Resolved, c: &Common) -> anyhow::Resul
     }
     .parse()?;
     let loop_mode = resolved.scenario.plant.loop_mode;
-    let epoch = 1_000 + c.seed;
+    let epoch = 1_000 + resolved.scenario.seed;
     let mut f = Fuzzer::new(UdpSocket::bind(bind)?, target, resolved, epoch);
-    let mut m = Mutator::new(c.seed, f.key.clone(), OTHER_IDS);
-    let mut report = FuzzReport::new("controller", loop_mode, f.key.is_some(), c.seed);
+    let mut m = Mutator::new(resolved.scenario.seed, f.key.clone(), OTHER_IDS);
+    let mut report = FuzzReport::new(
+        "controller",
+        loop_mode,
+        f.key.is_some(),
+        resolved.scenario.seed,
+    );
     // The valid sessions start: the probe answered, the fuzzed session's first sample.
     f.send_probe();
     if !f.settle() {

@@ -138,14 +138,18 @@ pub fn run(socket: UdpSocket, resolved: &Resolved, c: &Common) -> anyhow::Result
         received: 0,
         kernel_drops: 0,
     };
-    let mut report = FuzzReport::new("plant", loop_mode, f.key.is_some(), c.seed);
+    let mut report = FuzzReport::new("plant", loop_mode, f.key.is_some(), resolved.scenario.seed);
     let Some(first) = f.recv(FIRST_WAIT).and_then(|b| f.sample(&b)) else {
         report
             .failures
             .push(format!("no sample from a plant within {FIRST_WAIT:?}"));
         return Ok(report);
     };
-    let mut m = Mutator::new(c.seed, f.key.clone(), [2, 3, 4, first.header.plant_id ^ 1]);
+    let mut m = Mutator::new(
+        resolved.scenario.seed,
+        f.key.clone(),
+        [2, 3, 4, first.header.plant_id ^ 1],
+    );
     let mut watch = Watch::new(c.pid, c.datagrams);
     let started = Instant::now();
     let Fuzzed {

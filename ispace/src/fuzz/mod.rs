@@ -38,15 +38,13 @@ pub enum FuzzCmd {
     Plant(PlantArgs),
 }
 
-/// What both fuzzers take.
+/// What both fuzzers take. The scenario's `--seed` seeds every choice of the fuzzer too
+/// (mutations, their order and timing).
 #[derive(Args, Debug)]
 pub struct Common {
     /// Datagrams to derive by mutation (besides the valid sessions' own).
     #[arg(long, default_value_t = 20_000)]
     pub datagrams: u64,
-    /// Seed of every choice (mutations, their order and timing).
-    #[arg(long, default_value_t = 1)]
-    pub seed: u64,
     /// Mutated datagrams sent between two packets of the valid session.
     #[arg(long, default_value_t = 48)]
     pub burst: u32,
