@@ -209,9 +209,13 @@ fn plot(
         summary["j"].as_f64().unwrap_or(f64::NAN),
         if completed { "" } else { " (goal NOT reached)" },
     );
+    let robot = match summary["pose_source"].as_str() {
+        Some("odometry") => "robot (odometry)",
+        _ => "robot (ground truth)",
+    };
     shell::out::write(
         out.join("trajectory.svg"),
-        crate::svg::plot(path, traj, &title),
+        crate::svg::plot(path, traj, &title, robot),
     )?;
     Ok(())
 }

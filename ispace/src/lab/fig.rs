@@ -5,7 +5,7 @@
 //! so J1(t) ends at the run's J1; the trajectory and the speed run on while the robot
 //! coasts to a stop, and the speed panel's title gives the goal instant.
 
-use crate::plot::{Figure, Panel, Series};
+use crate::plot::{trajectory, Figure, Panel, Series};
 use common::path::Path;
 use common::plant_core::TrajectoryRow;
 
@@ -48,26 +48,12 @@ pub fn four_panel(title: &str, path: &Path, rows: &[TrajectoryRow], goal_t: Opti
     let to_goal = goal_t.map_or(" (goal not reached)".to_string(), |g| {
         format!(" to the goal, t = {g:.2} s")
     });
-    let n = 600;
-    let len = path.length();
-    let path_pts: Vec<[f64; 2]> = (0..=n)
-        .map(|i| path.point(len * i as f64 / n as f64))
-        .collect();
     let vlines = boundary_times(path, rows);
-    let mut a = Panel::new("Trajectory vs path", "x (m)", "y (m)");
-    a.equal_aspect = true;
-    a.series
-        .push(Series::new("path", "#999", path_pts).width(5.0));
-    a.series.push(Series::new(
+    let a = trajectory::panel(
+        path,
         "robot",
-        "#1f5fd0",
         all.iter().map(|r| [r.pose.x, r.pose.y]).collect(),
-    ));
-    a.markers = path
-        .segment_boundaries()
-        .into_iter()
-        .map(|d| path.point(d))
-        .collect();
+    );
     let mut b = Panel::new(&format!("Tracking error D(t){to_goal}"), "t (s)", "D (m)");
     b.y_from_zero = true;
     b.vlines = vlines.clone();

@@ -1,8 +1,9 @@
-//! Self-contained SVG figures for the lab: line panels arranged in a grid ([`Figure`]),
-//! heat maps and contour plots ([`heat`]). No dependencies; every figure is a string.
+//! Self-contained SVG figures: line panels arranged in a grid ([`Figure`]), the
+//! trajectory-against-path panel ([`trajectory`]), heat maps and contour plots ([`heat`]). No dependencies; every figure is a string.
 
 pub mod heat;
 pub mod line;
+pub mod trajectory;
 
 pub use heat::{heatmap, Grid};
 pub use line::{Figure, Panel, Series};
