@@ -301,16 +301,10 @@ pub fn run(target: SocketAddr, resolved: &Resolved, c: &Common) -> anyhow::Resul
         "[::]:0"
     }
     .parse()?;
-    let loop_mode = resolved.scenario.plant.loop_mode;
-    let epoch = 1_000 + resolved.scenario.seed;
-    let mut f = Fuzzer::new(UdpSocket::bind(bind)?, target, resolved, epoch);
-    let mut m = Mutator::new(resolved.scenario.seed, f.key.clone(), OTHER_IDS);
-    let mut report = FuzzReport::new(
-        "controller",
-        loop_mode,
-        f.key.is_some(),
-        resolved.scenario.seed,
-    );
+    let (loop_mode, seed) = (resolved.scenario.plant.loop_mode, resolved.scenario.seed);
+    let mut f = Fuzzer::new(UdpSocket::bind(bind)?, target, resolved, 1_000 + seed);
+    let mut m = Mutator::new(seed, f.key.clone(), OTHER_IDS);
+    let mut report = FuzzReport::new("controller", loop_mode, f.key.is_some(), seed);
     // The valid sessions start: the probe answered, the fuzzed session's first sample.
     f.send_probe();
     if !f.settle() {
