@@ -35,14 +35,33 @@ pub fn main(a: Args) -> anyhow::Result<()> {
             format!("{eps} must be > 0"),
         ));
     }
-    let two_d = GainSchedule::new(&GainTable::TwoD, eps, DEFAULT_K_MAX);
+    let worst = two_d(&out, &kappas, &taus, eps)?;
+    one_d(&out, &kappas, &taus, eps)?;
+    let md = format!(
+        "# Gain tables\n\nCommand: `ispace lab gain-table --epsilon {eps} --kappa {} --tau {}`\n\n\
+         * `k_new_2d.csv` / `.svg`: the 2-D table the controller interpolates, beside exact \
+         bisection; largest difference on this grid {worst:.2e} m/s.\n\
+         * `k_new_1d.csv` / `.svg`: kappa fixed (0, 1.8573, 11.5607) over tau; tau fixed \
+         (0.2100, 0.2369, 0.2810 s) over kappa.\n",
+        a.kappa, a.tau
+    );
+    write(&out, "summary.md", &md)?;
+    super::print(&md)?;
+    super::print(&format!("output: {}\n", out.display()))?;
+    Ok(())
+}
+
+/// The 2-D table over `kappas` x `taus` beside exact bisection: `k_new_2d.csv` and the
+/// heat map `k_new_2d.svg`. Returns the largest difference (m/s).
+fn two_d(out: &std::path::Path, kappas: &[f64], taus: &[f64], eps: f64) -> anyhow::Result<f64> {
+    let table = GainSchedule::new(&GainTable::TwoD, eps, DEFAULT_K_MAX);
     let mut csv = String::from("kappa,tau,k_new_table,k_new_bisection\n");
     let mut z = Vec::new();
     let mut worst: f64 = 0.0;
-    for &t in &taus {
+    for &t in taus {
         let mut row = Vec::new();
-        for &k in &kappas {
-            let kt = two_d.k_new(k, t);
+        for &k in kappas {
+            let kt = table.k_new(k, t);
             let kb = k_new_bisection(k, t, eps, DEFAULT_K_MAX);
             worst = worst.max((kt - kb).abs());
             let _ = writeln!(csv, "{k},{t},{kt:.9},{kb:.9}");
@@ -50,14 +69,14 @@ pub fn main(a: Args) -> anyhow::Result<()> {
         }
         z.push(row);
     }
-    write(&out, "k_new_2d.csv", &csv)?;
+    write(out, "k_new_2d.csv", &csv)?;
     let g = Grid {
-        xs: kappas.clone(),
-        ys: taus.clone(),
+        xs: kappas.to_vec(),
+        ys: taus.to_vec(),
         z,
     };
     write(
-        &out,
+        out,
         "k_new_2d.svg",
         &heatmap(
             &format!("K_new(kappa, tau), 2-D table, epsilon {eps} m"),
@@ -68,7 +87,12 @@ pub fn main(a: Args) -> anyhow::Result<()> {
             6,
         ),
     )?;
-    // 1-D variants.
+    Ok(worst)
+}
+
+/// The 1-D tables (kappa fixed over tau, tau fixed over kappa): `k_new_1d.csv` and
+/// `k_new_1d.svg`.
+fn one_d(out: &std::path::Path, kappas: &[f64], taus: &[f64], eps: f64) -> anyhow::Result<()> {
     let mut csv1 = String::from("variant,fixed,x,k_new\n");
     let mut p1 = Panel::new("kappa fixed: K_new over tau", "tau (s)", "K_new (m/s)");
     p1.y_from_zero = true;
@@ -92,9 +116,9 @@ pub fn main(a: Args) -> anyhow::Result<()> {
         p2.series
             .push(Series::new(&format!("tau={tf}"), COLORS[i], pts));
     }
-    write(&out, "k_new_1d.csv", &csv1)?;
+    write(out, "k_new_1d.csv", &csv1)?;
     write(
-        &out,
+        out,
         "k_new_1d.svg",
         &Figure::new(
             &format!("1-D gain tables, epsilon {eps} m"),
@@ -103,16 +127,5 @@ pub fn main(a: Args) -> anyhow::Result<()> {
         )
         .to_svg(),
     )?;
-    let md = format!(
-        "# Gain tables\n\nCommand: `ispace lab gain-table --epsilon {eps} --kappa {} --tau {}`\n\n\
-         * `k_new_2d.csv` / `.svg`: the 2-D table the controller interpolates, beside exact \
-         bisection; largest difference on this grid {worst:.2e} m/s.\n\
-         * `k_new_1d.csv` / `.svg`: kappa fixed (0, 1.8573, 11.5607) over tau; tau fixed \
-         (0.2100, 0.2369, 0.2810 s) over kappa.\n",
-        a.kappa, a.tau
-    );
-    write(&out, "summary.md", &md)?;
-    super::print(&md)?;
-    super::print(&format!("output: {}\n", out.display()))?;
     Ok(())
 }

@@ -15,6 +15,7 @@ use crate::out::outln;
 use crate::plot::{heatmap, Grid};
 use common::analysis::sensitivity::{sensitivity, simulated_cost, Sensitivity};
 use std::fmt::Write as _;
+use std::path::Path as FsPath;
 
 #[derive(clap::Args, Debug, Clone)]
 pub struct Args {
@@ -96,117 +97,144 @@ pub fn main(a: Args) -> anyhow::Result<()> {
         serde_json::to_string(&s)?
     );
     if a.empirical {
-        let h = 0.01;
-        let pts: Vec<(f64, f64, f64)> = vec![
-            (v, tau, kappa),
-            (v, tau * (1.0 + h), kappa),
-            (v, tau * (1.0 - h), kappa),
-            (v, tau, kappa * (1.0 + h)),
-            (v, tau, kappa * (1.0 - h)),
-            (v * (1.0 + h), tau, kappa),
-            (v * (1.0 - h), tau, kappa),
-        ];
-        let robot = common::ugv::UgvParams::ana2();
-        let c = pool::map("empirical", &pts, a.common.threads(), a.common.quiet, |p| {
-            Ok(simulated_cost(&robot, p.0, p.1, p.2))
-        })?;
-        let e_tau = (c[1] - c[2]) / (2.0 * h * tau);
-        let e_kappa = (c[3] - c[4]) / (2.0 * h * kappa);
-        let e_v = (c[5] - c[6]) / (2.0 * h * v);
-        let text = format!(
-            "empirical (full UGV model, one delayed period, sum D ds; 1 % central differences):\n  \
-             A        {:.6e} m^2\n  S_tau    {e_tau:.6e}   d_tau   {:.6e}\n  S_kappa  {e_kappa:.6e}   d_kappa {:.6e}\n  S_v      {e_v:.6e}   d_v     {:.6e}\n",
-            c[0], dj / e_tau, dj / e_kappa, dj / e_v
-        );
-        if !a.json {
-            crate::out::print(&text)?;
-        }
-        let _ = writeln!(md, "```\n{text}```\n");
+        empirical(&mut md, &a, (v, tau, kappa), dj)?;
     }
     if a.grid {
-        let robot = common::ugv::UgvParams::ana2();
-        let vs = [0.1, 0.2, 0.3];
-        let taus = [0.1, 0.2, 0.3, 0.4, 0.5];
-        let kappas = [1.0, 2.0, 3.0, 4.0, 5.0];
-        let mut csv =
-            String::from("v,tau,kappa,j,s_tau,s_kappa,s_v,d_tau,d_kappa,d_v,j_simulated\n");
-        type Pick = fn(&Sensitivity) -> f64;
-        let qs: [(&str, Pick); 4] = [
-            ("d_tau", |s| s.d_tau),
-            ("d_kappa", |s| s.d_kappa),
-            ("d_v", |s| s.d_v),
-            ("j", |s| s.j),
-        ];
-        for &v in &vs {
-            for &t in &taus {
-                for &k in &kappas {
-                    let s = sensitivity(v, t, k, dj);
-                    let _ = writeln!(
-                        csv,
-                        "{v},{t},{k},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e}",
-                        s.j,
-                        s.s_tau,
-                        s.s_kappa,
-                        s.s_v,
-                        s.d_tau,
-                        s.d_kappa,
-                        s.d_v,
-                        simulated_cost(&robot, v, t, k)
-                    );
-                }
-            }
-            for (name, f) in qs {
-                let _ = writeln!(
-                    md,
-                    "## {name}, v = {v} m/s (rows tau s, columns kappa 1/m)\n"
-                );
-                let _ = writeln!(
-                    md,
-                    "| tau \\ kappa | {} |",
-                    kappas.map(|k| k.to_string()).join(" | ")
-                );
-                let _ = writeln!(md, "|---|{}", "---|".repeat(kappas.len()));
-                let mut z = Vec::new();
-                for &t in &taus {
-                    let row: Vec<f64> = kappas
-                        .iter()
-                        .map(|&k| f(&sensitivity(v, t, k, dj)))
-                        .collect();
-                    let _ = writeln!(
-                        md,
-                        "| {t} | {} |",
-                        row.iter()
-                            .map(|x| format!("{x:.4e}"))
-                            .collect::<Vec<_>>()
-                            .join(" | ")
-                    );
-                    z.push(row);
-                }
-                md.push('\n');
-                let g = Grid {
-                    xs: kappas.to_vec(),
-                    ys: taus.to_vec(),
-                    z,
-                };
-                write(
-                    &out,
-                    &format!("{name}_v{v}.svg"),
-                    &heatmap(
-                        &format!("{name} at v = {v} m/s, dJ = {dj:e}"),
-                        "kappa (1/m)",
-                        "tau (s)",
-                        name,
-                        &g,
-                        4,
-                    ),
-                )?;
-            }
-        }
-        write(&out, "sensitivity_grid.csv", &csv)?;
-        if !a.json {
-            outln!("grid tables: {}", out.join("summary.md").display())?;
-        }
+        grid(&mut md, &out, &a, dj)?;
     }
     write(&out, "summary.md", &md)?;
+    Ok(())
+}
+
+/// The sensitivities from the full UGV model at the point (one delayed period, sum D ds;
+/// 1 % central differences), printed and added to `md`.
+fn empirical(
+    md: &mut String,
+    a: &Args,
+    (v, tau, kappa): (f64, f64, f64),
+    dj: f64,
+) -> anyhow::Result<()> {
+    let h = 0.01;
+    let pts: Vec<(f64, f64, f64)> = vec![
+        (v, tau, kappa),
+        (v, tau * (1.0 + h), kappa),
+        (v, tau * (1.0 - h), kappa),
+        (v, tau, kappa * (1.0 + h)),
+        (v, tau, kappa * (1.0 - h)),
+        (v * (1.0 + h), tau, kappa),
+        (v * (1.0 - h), tau, kappa),
+    ];
+    let robot = common::ugv::UgvParams::ana2();
+    let c = pool::map("empirical", &pts, a.common.threads(), a.common.quiet, |p| {
+        Ok(simulated_cost(&robot, p.0, p.1, p.2))
+    })?;
+    let e_tau = (c[1] - c[2]) / (2.0 * h * tau);
+    let e_kappa = (c[3] - c[4]) / (2.0 * h * kappa);
+    let e_v = (c[5] - c[6]) / (2.0 * h * v);
+    let text = format!(
+        "empirical (full UGV model, one delayed period, sum D ds; 1 % central differences):\n  \
+         A        {:.6e} m^2\n  S_tau    {e_tau:.6e}   d_tau   {:.6e}\n  S_kappa  {e_kappa:.6e}   d_kappa {:.6e}\n  S_v      {e_v:.6e}   d_v     {:.6e}\n",
+        c[0], dj / e_tau, dj / e_kappa, dj / e_v
+    );
+    if !a.json {
+        crate::out::print(&text)?;
+    }
+    let _ = writeln!(md, "```\n{text}```\n");
+    Ok(())
+}
+
+/// The grid's speeds (m/s), delays (s) and curvatures (1/m).
+const GRID_V: [f64; 3] = [0.1, 0.2, 0.3];
+const GRID_TAU: [f64; 5] = [0.1, 0.2, 0.3, 0.4, 0.5];
+const GRID_KAPPA: [f64; 5] = [1.0, 2.0, 3.0, 4.0, 5.0];
+
+/// Every grid point into `sensitivity_grid.csv` (with the simulated cost), and per speed
+/// the tables and heat maps of [`grid_tables`].
+fn grid(md: &mut String, out: &FsPath, a: &Args, dj: f64) -> anyhow::Result<()> {
+    let robot = common::ugv::UgvParams::ana2();
+    let mut csv = String::from("v,tau,kappa,j,s_tau,s_kappa,s_v,d_tau,d_kappa,d_v,j_simulated\n");
+    for &v in &GRID_V {
+        for &t in &GRID_TAU {
+            for &k in &GRID_KAPPA {
+                let s = sensitivity(v, t, k, dj);
+                let _ = writeln!(
+                    csv,
+                    "{v},{t},{k},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e}",
+                    s.j,
+                    s.s_tau,
+                    s.s_kappa,
+                    s.s_v,
+                    s.d_tau,
+                    s.d_kappa,
+                    s.d_v,
+                    simulated_cost(&robot, v, t, k)
+                );
+            }
+        }
+        grid_tables(md, out, v, dj)?;
+    }
+    write(out, "sensitivity_grid.csv", &csv)?;
+    if !a.json {
+        outln!("grid tables: {}", out.join("summary.md").display())?;
+    }
+    Ok(())
+}
+
+/// At speed `v`: d_tau, d_kappa, d_v and J over tau x kappa, each a table in `md` and a
+/// heat map `NAME_vV.svg`.
+fn grid_tables(md: &mut String, out: &FsPath, v: f64, dj: f64) -> anyhow::Result<()> {
+    type Pick = fn(&Sensitivity) -> f64;
+    let qs: [(&str, Pick); 4] = [
+        ("d_tau", |s| s.d_tau),
+        ("d_kappa", |s| s.d_kappa),
+        ("d_v", |s| s.d_v),
+        ("j", |s| s.j),
+    ];
+    for (name, f) in qs {
+        let _ = writeln!(
+            md,
+            "## {name}, v = {v} m/s (rows tau s, columns kappa 1/m)\n"
+        );
+        let _ = writeln!(
+            md,
+            "| tau \\ kappa | {} |",
+            GRID_KAPPA.map(|k| k.to_string()).join(" | ")
+        );
+        let _ = writeln!(md, "|---|{}", "---|".repeat(GRID_KAPPA.len()));
+        let mut z = Vec::new();
+        for &t in &GRID_TAU {
+            let row: Vec<f64> = GRID_KAPPA
+                .iter()
+                .map(|&k| f(&sensitivity(v, t, k, dj)))
+                .collect();
+            let _ = writeln!(
+                md,
+                "| {t} | {} |",
+                row.iter()
+                    .map(|x| format!("{x:.4e}"))
+                    .collect::<Vec<_>>()
+                    .join(" | ")
+            );
+            z.push(row);
+        }
+        md.push('\n');
+        let g = Grid {
+            xs: GRID_KAPPA.to_vec(),
+            ys: GRID_TAU.to_vec(),
+            z,
+        };
+        write(
+            out,
+            &format!("{name}_v{v}.svg"),
+            &heatmap(
+                &format!("{name} at v = {v} m/s, dJ = {dj:e}"),
+                "kappa (1/m)",
+                "tau (s)",
+                name,
+                &g,
+                4,
+            ),
+        )?;
+    }
     Ok(())
 }

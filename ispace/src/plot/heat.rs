@@ -96,6 +96,26 @@ pub fn contour_segments(g: &Grid, c: f64) -> Vec<[[f64; 2]; 2]> {
     segs
 }
 
+/// The plot area in the SVG (margins, size) and the data range it shows.
+struct Frame {
+    ml: f64,
+    mt: f64,
+    pw: f64,
+    ph: f64,
+    x: (f64, f64),
+    y: (f64, f64),
+}
+
+impl Frame {
+    fn sx(&self, x: f64) -> f64 {
+        self.ml + (x - self.x.0) / (self.x.1 - self.x.0) * self.pw
+    }
+
+    fn sy(&self, y: f64) -> f64 {
+        self.mt + (self.y.1 - y) / (self.y.1 - self.y.0) * self.ph
+    }
+}
+
 /// A heat map of `g` with a colour bar; with `contours > 0`, that many labelled iso-lines.
 pub fn heatmap(
     title: &str,
@@ -106,13 +126,16 @@ pub fn heatmap(
     contours: usize,
 ) -> String {
     let (w, h) = (620.0, 470.0);
-    let (ml, mt, pw, ph) = (70.0, 40.0, 440.0, 360.0);
     let (lo, hi) = g.range();
     let (ex, ey) = (edges(&g.xs), edges(&g.ys));
-    let (x0, x1) = (ex[0], ex[ex.len() - 1]);
-    let (y0, y1) = (ey[0], ey[ey.len() - 1]);
-    let sx = |x: f64| ml + (x - x0) / (x1 - x0) * pw;
-    let sy = |y: f64| mt + (y1 - y) / (y1 - y0) * ph;
+    let f = Frame {
+        ml: 70.0,
+        mt: 40.0,
+        pw: 440.0,
+        ph: 360.0,
+        x: (ex[0], ex[ex.len() - 1]),
+        y: (ey[0], ey[ey.len() - 1]),
+    };
     let mut svg = String::new();
     let _ = writeln!(
         svg,
@@ -121,9 +144,20 @@ pub fn heatmap(
     let _ = writeln!(svg, r#"<rect width="100%" height="100%" fill="white"/>"#);
     let _ = writeln!(
         svg,
-        r#"<text x="{ml}" y="24" font-size="14">{}</text>"#,
+        r#"<text x="{}" y="24" font-size="14">{}</text>"#,
+        f.ml,
         escape(title)
     );
+    cells(&mut svg, &f, g, (&ex, &ey), (lo, hi));
+    iso_lines(&mut svg, &f, g, contours, (lo, hi));
+    axes(&mut svg, &f, g, xlabel, ylabel);
+    colour_bar(&mut svg, &f, zlabel, (lo, hi));
+    svg.push_str("</svg>\n");
+    svg
+}
+
+/// One rectangle per value, between its cell's edges `ex`, `ey`, coloured over `lo..hi`.
+fn cells(svg: &mut String, f: &Frame, g: &Grid, (ex, ey): (&[f64], &[f64]), (lo, hi): (f64, f64)) {
     for (iy, row) in g.z.iter().enumerate() {
         for (ix, v) in row.iter().enumerate() {
             let fill = if v.is_finite() {
@@ -131,8 +165,8 @@ pub fn heatmap(
             } else {
                 "#bbbbbb".into()
             };
-            let (a, b) = (sx(ex[ix]), sx(ex[ix + 1]));
-            let (c, d) = (sy(ey[iy + 1]), sy(ey[iy]));
+            let (a, b) = (f.sx(ex[ix]), f.sx(ex[ix + 1]));
+            let (c, d) = (f.sy(ey[iy + 1]), f.sy(ey[iy]));
             let _ = writeln!(
                 svg,
                 r#"<rect x="{a:.2}" y="{c:.2}" width="{:.2}" height="{:.2}" fill="{fill}"><title>{}</title></rect>"#,
@@ -142,6 +176,10 @@ pub fn heatmap(
             );
         }
     }
+}
+
+/// `contours` iso-lines evenly inside `lo..hi`, each labelled at its middle segment.
+fn iso_lines(svg: &mut String, f: &Frame, g: &Grid, contours: usize, (lo, hi): (f64, f64)) {
     for k in 1..=contours {
         let c = lo + (hi - lo) * k as f64 / (contours + 1) as f64;
         let segs = contour_segments(g, c);
@@ -149,22 +187,27 @@ pub fn heatmap(
             let _ = writeln!(
                 svg,
                 r#"<line x1="{:.1}" y1="{:.1}" x2="{:.1}" y2="{:.1}" stroke="white" stroke-width="1.2"/>"#,
-                sx(s[0][0]),
-                sy(s[0][1]),
-                sx(s[1][0]),
-                sy(s[1][1])
+                f.sx(s[0][0]),
+                f.sy(s[0][1]),
+                f.sx(s[1][0]),
+                f.sy(s[1][1])
             );
         }
         if let Some(s) = segs.get(segs.len() / 2) {
             let _ = writeln!(
                 svg,
                 r#"<text x="{:.1}" y="{:.1}" fill="white" font-size="10">{}</text>"#,
-                sx(s[0][0]) + 2.0,
-                sy(s[0][1]) - 2.0,
+                f.sx(s[0][0]) + 2.0,
+                f.sy(s[0][1]) - 2.0,
                 fmt_sig(c)
             );
         }
     }
+}
+
+/// The frame, the tick labels (at most about 8 per axis) and the axis labels.
+fn axes(svg: &mut String, f: &Frame, g: &Grid, xlabel: &str, ylabel: &str) {
+    let (ml, mt, pw, ph) = (f.ml, f.mt, f.pw, f.ph);
     let _ = writeln!(
         svg,
         r##"<rect x="{ml}" y="{mt}" width="{pw}" height="{ph}" fill="none" stroke="#444"/>"##
@@ -172,14 +215,14 @@ pub fn heatmap(
     let label_every = |n: usize| n.div_ceil(8).max(1);
     let mut last_x = f64::NEG_INFINITY;
     for x in g.xs.iter().step_by(label_every(g.xs.len())) {
-        if sx(*x) - last_x < 40.0 {
+        if f.sx(*x) - last_x < 40.0 {
             continue;
         }
-        last_x = sx(*x);
+        last_x = f.sx(*x);
         let _ = writeln!(
             svg,
             r#"<text x="{:.1}" y="{:.1}" text-anchor="middle">{}</text>"#,
-            sx(*x),
+            f.sx(*x),
             mt + ph + 14.0,
             fmt_sig(*x)
         );
@@ -189,7 +232,7 @@ pub fn heatmap(
             svg,
             r#"<text x="{:.1}" y="{:.1}" text-anchor="end">{}</text>"#,
             ml - 4.0,
-            sy(*y) + 4.0,
+            f.sy(*y) + 4.0,
             fmt_sig(*y)
         );
     }
@@ -206,8 +249,12 @@ pub fn heatmap(
         r#"<text x="{lx}" y="{ly}" text-anchor="middle" transform="rotate(-90 {lx} {ly})">{}</text>"#,
         escape(ylabel)
     );
-    // Colour bar.
-    let bx = ml + pw + 24.0;
+}
+
+/// The colour bar right of the frame, its ends and middle labelled, `zlabel` above it.
+fn colour_bar(svg: &mut String, f: &Frame, zlabel: &str, (lo, hi): (f64, f64)) {
+    let (mt, ph) = (f.mt, f.ph);
+    let bx = f.ml + f.pw + 24.0;
     for k in 0..50 {
         let t = k as f64 / 49.0;
         let _ = writeln!(
@@ -233,8 +280,6 @@ pub fn heatmap(
         mt - 8.0,
         escape(zlabel)
     );
-    svg.push_str("</svg>\n");
-    svg
 }
 
 #[cfg(test)]

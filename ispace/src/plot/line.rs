@@ -95,6 +95,36 @@ impl Panel {
 
     /// Render into the rectangle `(left, top, width, height)` of an SVG.
     pub fn render(&self, svg: &mut String, left: f64, top: f64, w: f64, h: f64) {
+        let f = self.frame(left, top, w, h);
+        self.axes(svg, &f);
+        for &v in &self.vlines {
+            if v >= f.x0 && v <= f.x1 {
+                let _ = writeln!(
+                    svg,
+                    r##"<line x1="{0:.1}" y1="{1:.1}" x2="{0:.1}" y2="{2:.1}" stroke="#d22" stroke-dasharray="4 3"/>"##,
+                    f.sx(v),
+                    top + f.mt,
+                    top + f.mt + f.ph
+                );
+            }
+        }
+        for s in &self.series {
+            series(svg, &f, s);
+        }
+        for m in &self.markers {
+            let _ = writeln!(
+                svg,
+                r##"<circle cx="{:.1}" cy="{:.1}" r="4.5" fill="none" stroke="#d22" stroke-width="2"/>"##,
+                f.sx(m[0]),
+                f.sy(m[1])
+            );
+        }
+        self.legend(svg, &f);
+    }
+
+    /// The plot area inside `(left, top, w, h)` and the data range it shows (widened on
+    /// one axis for equal aspect).
+    fn frame(&self, left: f64, top: f64, w: f64, h: f64) -> Frame {
         let (ml, mr, mt, mb) = (62.0, 14.0, 26.0, 44.0);
         let (pw, ph) = (w - ml - mr, h - mt - mb);
         let (mut x0, mut x1, mut y0, mut y1) = self.bounds();
@@ -106,8 +136,24 @@ impl Panel {
             y0 = cy - s * ph / 2.0;
             y1 = cy + s * ph / 2.0;
         }
-        let sx = |x: f64| left + ml + (x - x0) / (x1 - x0) * pw;
-        let sy = |y: f64| top + mt + (y1 - y) / (y1 - y0) * ph;
+        Frame {
+            left,
+            top,
+            h,
+            ml,
+            mt,
+            pw,
+            ph,
+            x0,
+            x1,
+            y0,
+            y1,
+        }
+    }
+
+    /// Title, frame, grid lines with their tick labels, axis labels.
+    fn axes(&self, svg: &mut String, f: &Frame) {
+        let (left, top, ml, mt, pw, ph) = (f.left, f.top, f.ml, f.mt, f.pw, f.ph);
         let _ = writeln!(
             svg,
             r#"<text x="{:.1}" y="{:.1}" font-size="13" font-weight="bold">{}</text>"#,
@@ -121,26 +167,26 @@ impl Panel {
             left + ml,
             top + mt
         );
-        for t in ticks(x0, x1, 6) {
+        for t in ticks(f.x0, f.x1, 6) {
             let _ = writeln!(
                 svg,
                 r##"<line x1="{0:.1}" y1="{1:.1}" x2="{0:.1}" y2="{2:.1}" stroke="#e4e4e4"/><text x="{0:.1}" y="{3:.1}" text-anchor="middle">{4}</text>"##,
-                sx(t),
+                f.sx(t),
                 top + mt,
                 top + mt + ph,
                 top + mt + ph + 14.0,
                 fmt_tick(t)
             );
         }
-        for t in ticks(y0, y1, 5) {
+        for t in ticks(f.y0, f.y1, 5) {
             let _ = writeln!(
                 svg,
                 r##"<line x1="{1:.1}" y1="{0:.1}" x2="{2:.1}" y2="{0:.1}" stroke="#e4e4e4"/><text x="{3:.1}" y="{4:.1}" text-anchor="end">{5}</text>"##,
-                sy(t),
+                f.sy(t),
                 left + ml,
                 left + ml + pw,
                 left + ml - 4.0,
-                sy(t) + 4.0,
+                f.sy(t) + 4.0,
                 fmt_tick(t)
             );
         }
@@ -148,7 +194,7 @@ impl Panel {
             svg,
             r#"<text x="{:.1}" y="{:.1}" text-anchor="middle">{}</text>"#,
             left + ml + pw / 2.0,
-            top + h - 12.0,
+            top + f.h - 12.0,
             escape(&self.xlabel)
         );
         let (lx, ly) = (left + 14.0, top + mt + ph / 2.0);
@@ -157,60 +203,12 @@ impl Panel {
             r#"<text x="{lx:.1}" y="{ly:.1}" text-anchor="middle" transform="rotate(-90 {lx:.1} {ly:.1})">{}</text>"#,
             escape(&self.ylabel)
         );
-        for &v in &self.vlines {
-            if v >= x0 && v <= x1 {
-                let _ = writeln!(
-                    svg,
-                    r##"<line x1="{0:.1}" y1="{1:.1}" x2="{0:.1}" y2="{2:.1}" stroke="#d22" stroke-dasharray="4 3"/>"##,
-                    sx(v),
-                    top + mt,
-                    top + mt + ph
-                );
-            }
-        }
-        for s in &self.series {
-            let pts: Vec<&[f64; 2]> = s
-                .points
-                .iter()
-                .filter(|p| p[0].is_finite() && p[1].is_finite())
-                .collect();
-            if s.dots {
-                for p in pts {
-                    let _ = writeln!(
-                        svg,
-                        r#"<circle cx="{:.1}" cy="{:.1}" r="2.5" fill="{}"/>"#,
-                        sx(p[0]),
-                        sy(p[1]),
-                        s.color
-                    );
-                }
-                continue;
-            }
-            let mut d = String::new();
-            // Decimate to at most ~2000 vertices per series.
-            let stride = (pts.len() / 2000).max(1);
-            for (i, p) in pts.iter().enumerate() {
-                if i % stride == 0 || i + 1 == pts.len() {
-                    let _ = write!(d, "{:.1},{:.1} ", sx(p[0]), sy(p[1]));
-                }
-            }
-            let _ = writeln!(
-                svg,
-                r#"<polyline points="{d}" fill="none" stroke="{}" stroke-width="{}" stroke-linejoin="round"/>"#,
-                s.color, s.width
-            );
-        }
-        for m in &self.markers {
-            let _ = writeln!(
-                svg,
-                r##"<circle cx="{:.1}" cy="{:.1}" r="4.5" fill="none" stroke="#d22" stroke-width="2"/>"##,
-                sx(m[0]),
-                sy(m[1])
-            );
-        }
-        // Legend.
-        let mut lx = left + ml + 6.0;
-        let ly = top + mt + 14.0;
+    }
+
+    /// One entry per labelled series, left to right along the top of the frame.
+    fn legend(&self, svg: &mut String, f: &Frame) {
+        let mut lx = f.left + f.ml + 6.0;
+        let ly = f.top + f.mt + 14.0;
         for s in self.series.iter().filter(|s| !s.label.is_empty()) {
             let _ = writeln!(
                 svg,
@@ -225,6 +223,64 @@ impl Panel {
             lx += 30.0 + 7.0 * s.label.len() as f64;
         }
     }
+}
+
+/// A panel's plot area in the SVG (its rectangle, margins) and the data range it shows.
+struct Frame {
+    left: f64,
+    top: f64,
+    h: f64,
+    ml: f64,
+    mt: f64,
+    pw: f64,
+    ph: f64,
+    x0: f64,
+    x1: f64,
+    y0: f64,
+    y1: f64,
+}
+
+impl Frame {
+    fn sx(&self, x: f64) -> f64 {
+        self.left + self.ml + (x - self.x0) / (self.x1 - self.x0) * self.pw
+    }
+
+    fn sy(&self, y: f64) -> f64 {
+        self.top + self.mt + (self.y1 - y) / (self.y1 - self.y0) * self.ph
+    }
+}
+
+/// A series: dots, or a polyline of at most about 2000 vertices.
+fn series(svg: &mut String, f: &Frame, s: &Series) {
+    let pts: Vec<&[f64; 2]> = s
+        .points
+        .iter()
+        .filter(|p| p[0].is_finite() && p[1].is_finite())
+        .collect();
+    if s.dots {
+        for p in pts {
+            let _ = writeln!(
+                svg,
+                r#"<circle cx="{:.1}" cy="{:.1}" r="2.5" fill="{}"/>"#,
+                f.sx(p[0]),
+                f.sy(p[1]),
+                s.color
+            );
+        }
+        return;
+    }
+    let mut d = String::new();
+    let stride = (pts.len() / 2000).max(1);
+    for (i, p) in pts.iter().enumerate() {
+        if i % stride == 0 || i + 1 == pts.len() {
+            let _ = write!(d, "{:.1},{:.1} ", f.sx(p[0]), f.sy(p[1]));
+        }
+    }
+    let _ = writeln!(
+        svg,
+        r#"<polyline points="{d}" fill="none" stroke="{}" stroke-width="{}" stroke-linejoin="round"/>"#,
+        s.color, s.width
+    );
 }
 
 /// Panels in a grid of `cols` columns, with a title.
