@@ -184,50 +184,7 @@ pub fn main(a: Args) -> anyhow::Result<()> {
             );
         }
     }
-    for fp in [false, true] {
-        for &t in &taus {
-            for (name, pick) in [("j1", 0usize), ("j2", 1)] {
-                let z: Vec<Vec<f64>> = kms
-                    .iter()
-                    .map(|&km| {
-                        ms.iter()
-                            .map(|&m| {
-                                get(fp, m, km, t).map_or(f64::NAN, |r| {
-                                    if pick == 0 {
-                                        r.0
-                                    } else {
-                                        r.1
-                                    }
-                                })
-                            })
-                            .collect()
-                    })
-                    .collect();
-                let g = Grid {
-                    xs: ms.clone(),
-                    ys: kms.iter().map(|k| k * 1e3).collect(),
-                    z,
-                };
-                let tag = if fp { "fp" } else { "nofp" };
-                write(
-                    &out,
-                    &format!("{name}_{tag}_tau{t}.svg"),
-                    &heatmap(
-                        &format!(
-                            "{} {}, tau = {t} s",
-                            name.to_uppercase(),
-                            if fp { "with FP" } else { "without FP" }
-                        ),
-                        "chassis mass M (kg)",
-                        "K_m (1e-3 N m/A)",
-                        name,
-                        &g,
-                        4,
-                    ),
-                )?;
-            }
-        }
-    }
+    sweep_maps(&out, &res, (&ms, &kms, &taus))?;
     let _ = writeln!(md, "\nHeat maps: `j1|j2_{{nofp,fp}}_tau<T>.svg` over (M, K_m) per tau; every run in fp_sweep.csv.");
     write(&out, "summary.md", &md)?;
     super::print(&md)?;
@@ -260,30 +217,12 @@ pub fn response_main(a: RtArgs) -> anyhow::Result<()> {
         let _ = writeln!(csv, "{m},{k},{t:.6}");
     }
     write(&out, "t_ugv.csv", &csv)?;
-    let z: Vec<Vec<f64>> = t.chunks(ms.len()).map(|c| c.to_vec()).collect();
-    let g = Grid {
-        xs: ms.clone(),
-        ys: kms.iter().map(|k| k * 1e3).collect(),
-        z,
-    };
-    write(
-        &out,
-        "t_ugv.svg",
-        &heatmap(
-            "UGV response time T_UGV (50 % of a wheel-speed step)",
-            "chassis mass M (kg)",
-            "K_m (1e-3 N m/A)",
-            "T_UGV (s)",
-            &g,
-            6,
-        ),
-    )?;
+    t_ugv_map(&out, &t, &ms, &kms)?;
     // (T_UGV, tau): sweep K_m at one mass; T_UGV falls with K_m, so sort by T_UGV.
     let m0 = a.contour_mass;
     let res = sweep(&[m0], &kms, &taus, &a.fp_source, &a.common)?;
     let mut order: Vec<(f64, f64)> = kms.iter().map(|k| (t_ugv(m0, *k), *k)).collect();
     order.sort_by(|x, y| x.0.total_cmp(&y.0));
-    let tu: Vec<f64> = order.iter().map(|o| o.0).collect();
     let find = |fp: bool, km: f64, tau: f64| {
         res.iter()
             .find(|(j, _)| j.fp == fp && j.km == km && j.tau == tau)
@@ -324,6 +263,110 @@ pub fn response_main(a: RtArgs) -> anyhow::Result<()> {
         }
     }
     write(&out, "t_ugv_tau.csv", &csv2)?;
+    t_ugv_tau_maps(&out, &res, &order, &taus, m0)?;
+    write(&out, "summary.md", &md)?;
+    super::print(&md)?;
+    super::print(&format!("output: {}\n", out.display()))?;
+    Ok(())
+}
+
+/// Per tau, with and without FP, heat maps of J1 and J2 over (M, K_m):
+/// `j1|j2_{nofp,fp}_tau<T>.svg`.
+fn sweep_maps(
+    out: &std::path::Path,
+    res: &[(Job, Score)],
+    (ms, kms, taus): (&[f64], &[f64], &[f64]),
+) -> anyhow::Result<()> {
+    let get = |fp: bool, m: f64, km: f64, tau: f64| {
+        res.iter()
+            .find(|(j, _)| j.fp == fp && j.m == m && j.km == km && j.tau == tau)
+            .map(|(_, r)| *r)
+    };
+    for fp in [false, true] {
+        for &t in taus {
+            for (name, pick) in [("j1", 0usize), ("j2", 1)] {
+                let z: Vec<Vec<f64>> = kms
+                    .iter()
+                    .map(|&km| {
+                        ms.iter()
+                            .map(|&m| {
+                                get(fp, m, km, t).map_or(f64::NAN, |r| {
+                                    if pick == 0 {
+                                        r.0
+                                    } else {
+                                        r.1
+                                    }
+                                })
+                            })
+                            .collect()
+                    })
+                    .collect();
+                let g = Grid {
+                    xs: ms.to_vec(),
+                    ys: kms.iter().map(|k| k * 1e3).collect(),
+                    z,
+                };
+                let tag = if fp { "fp" } else { "nofp" };
+                write(
+                    out,
+                    &format!("{name}_{tag}_tau{t}.svg"),
+                    &heatmap(
+                        &format!(
+                            "{} {}, tau = {t} s",
+                            name.to_uppercase(),
+                            if fp { "with FP" } else { "without FP" }
+                        ),
+                        "chassis mass M (kg)",
+                        "K_m (1e-3 N m/A)",
+                        name,
+                        &g,
+                        4,
+                    ),
+                )?;
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The heat map of T_UGV over (M, K_m): `t_ugv.svg`.
+fn t_ugv_map(out: &std::path::Path, t: &[f64], ms: &[f64], kms: &[f64]) -> anyhow::Result<()> {
+    let z: Vec<Vec<f64>> = t.chunks(ms.len()).map(|c| c.to_vec()).collect();
+    let g = Grid {
+        xs: ms.to_vec(),
+        ys: kms.iter().map(|k| k * 1e3).collect(),
+        z,
+    };
+    write(
+        out,
+        "t_ugv.svg",
+        &heatmap(
+            "UGV response time T_UGV (50 % of a wheel-speed step)",
+            "chassis mass M (kg)",
+            "K_m (1e-3 N m/A)",
+            "T_UGV (s)",
+            &g,
+            6,
+        ),
+    )?;
+    Ok(())
+}
+
+/// With and without FP, heat maps of J1 and J2 over (T_UGV, tau) at mass `m0`, K_m in
+/// `order` (T_UGV, K_m), T_UGV increasing: `j1|j2_{nofp,fp}_tugv_tau.svg`.
+fn t_ugv_tau_maps(
+    out: &std::path::Path,
+    res: &[(Job, Score)],
+    order: &[(f64, f64)],
+    taus: &[f64],
+    m0: f64,
+) -> anyhow::Result<()> {
+    let tu: Vec<f64> = order.iter().map(|o| o.0).collect();
+    let find = |fp: bool, km: f64, tau: f64| {
+        res.iter()
+            .find(|(j, _)| j.fp == fp && j.km == km && j.tau == tau)
+            .map(|(_, r)| *r)
+    };
     for fp in [false, true] {
         for (name, pick) in [("j1", 0usize), ("j2", 1)] {
             let z: Vec<Vec<f64>> = taus
@@ -340,12 +383,12 @@ pub fn response_main(a: RtArgs) -> anyhow::Result<()> {
                 .collect();
             let g = Grid {
                 xs: tu.clone(),
-                ys: taus.clone(),
+                ys: taus.to_vec(),
                 z,
             };
             let tag = if fp { "fp" } else { "nofp" };
             write(
-                &out,
+                out,
                 &format!("{name}_{tag}_tugv_tau.svg"),
                 &heatmap(
                     &format!(
@@ -362,9 +405,6 @@ pub fn response_main(a: RtArgs) -> anyhow::Result<()> {
             )?;
         }
     }
-    write(&out, "summary.md", &md)?;
-    super::print(&md)?;
-    super::print(&format!("output: {}\n", out.display()))?;
     Ok(())
 }
 

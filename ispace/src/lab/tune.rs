@@ -17,7 +17,7 @@ use super::{parse_list, pool, write, Common};
 use crate::out::outln;
 use common::analysis::ae::{best_d0_lag, qc_row, Algorithm, DmaxBeta};
 use common::analysis::ae_lag::Lag;
-use serde_json::json;
+use serde_json::{json, Value};
 use std::fmt::Write as _;
 
 #[derive(clap::Args, Debug, Clone)]
@@ -136,23 +136,7 @@ pub fn table(
 }
 
 pub fn main(a: Args) -> anyhow::Result<()> {
-    let alg = match a.algorithm.as_str() {
-        "qc" => Algorithm::Qc,
-        "pp" => Algorithm::Pp,
-        "vp" if a.vp_k > 1.0 => Algorithm::Vp { k: a.vp_k },
-        "vp" => {
-            return Err(shell::exit::config_err(
-                "--vp-k",
-                format!("{} must be > 1 (inf gives Pure Pursuit)", a.vp_k),
-            ))
-        }
-        o => {
-            return Err(shell::exit::config_err(
-                "--algorithm",
-                format!("`{o}` (expected qc, pp or vp)"),
-            ))
-        }
-    };
+    let alg = algorithm(&a)?;
     let r_path = parse_list("--r-path", &a.r_path)?;
     let s_ugv = parse_list("--s-ugv", &a.s_ugv)?;
     if r_path.iter().chain(&s_ugv).any(|v| *v <= 0.0) || a.eps_e <= 0.0 {
@@ -167,25 +151,7 @@ pub fn main(a: Args) -> anyhow::Result<()> {
         Some(_) => Some(table(alg, &r_path, &s_ugv, a.eps_e, None, &a.common)?),
         None => None,
     };
-    let mut j = json!({
-        "algorithm": a.algorithm,
-        "r_path": t.r_path,
-        "s_ugv": t.s_ugv,
-        "d0": t.d0,
-        "lag": lag,
-    });
-    if let Algorithm::Vp { k } = alg {
-        j["vp_k"] = json!(k);
-    }
-    if alg.is_qc() {
-        j["dmax_beta"] = serde_json::to_value(&t.fits)?;
-    }
-    if let Some(i) = &ideal {
-        j["d0_ideal"] = serde_json::to_value(&i.d0)?;
-        if alg.is_qc() {
-            j["dmax_beta_ideal"] = serde_json::to_value(&i.fits)?;
-        }
-    }
+    let j = table_json(&a, alg, lag, &t, ideal.as_ref())?;
     if a.json {
         outln!("{}", serde_json::to_string(&j)?)?;
         return Ok(());
@@ -232,6 +198,57 @@ pub fn main(a: Args) -> anyhow::Result<()> {
     super::print(&md)?;
     super::print(&format!("output: {}\n", out.display()))?;
     Ok(())
+}
+
+/// `--algorithm` (and `--vp-k`) as an [`Algorithm`].
+fn algorithm(a: &Args) -> anyhow::Result<Algorithm> {
+    Ok(match a.algorithm.as_str() {
+        "qc" => Algorithm::Qc,
+        "pp" => Algorithm::Pp,
+        "vp" if a.vp_k > 1.0 => Algorithm::Vp { k: a.vp_k },
+        "vp" => {
+            return Err(shell::exit::config_err(
+                "--vp-k",
+                format!("{} must be > 1 (inf gives Pure Pursuit)", a.vp_k),
+            ))
+        }
+        o => {
+            return Err(shell::exit::config_err(
+                "--algorithm",
+                format!("`{o}` (expected qc, pp or vp)"),
+            ))
+        }
+    })
+}
+
+/// The tables as the JSON of `--json` and `d0_table.json`.
+fn table_json(
+    a: &Args,
+    alg: Algorithm,
+    lag: Option<Lag>,
+    t: &Table,
+    ideal: Option<&Table>,
+) -> anyhow::Result<Value> {
+    let mut j = json!({
+        "algorithm": a.algorithm,
+        "r_path": t.r_path,
+        "s_ugv": t.s_ugv,
+        "d0": t.d0,
+        "lag": lag,
+    });
+    if let Algorithm::Vp { k } = alg {
+        j["vp_k"] = json!(k);
+    }
+    if alg.is_qc() {
+        j["dmax_beta"] = serde_json::to_value(&t.fits)?;
+    }
+    if let Some(i) = ideal {
+        j["d0_ideal"] = serde_json::to_value(&i.d0)?;
+        if alg.is_qc() {
+            j["dmax_beta_ideal"] = serde_json::to_value(&i.fits)?;
+        }
+    }
+    Ok(j)
 }
 
 /// One `d0*` table (and its QC fit) as markdown and CSV rows.
