@@ -197,7 +197,6 @@ pub struct ControllerCore<A> {
     next_idle_scan: f64,
     counters: ControllerCounters,
     tx: VecDeque<(A, Vec<u8>)>,
-    last_decision: Option<Decision>,
     /// The decision of the last datagram handled whose reply was queued, until
     /// [`Self::poll_decision`] takes it.
     decided: Option<Decision>,
@@ -227,7 +226,6 @@ impl<A: Clone + Eq + Hash> ControllerCore<A> {
             next_idle_scan: 0.0,
             counters: ControllerCounters::default(),
             tx: VecDeque::new(),
-            last_decision: None,
             decided: None,
             key: None,
             seq_base: 0,
@@ -301,10 +299,6 @@ impl<A: Clone + Eq + Hash> ControllerCore<A> {
 
     pub fn sessions(&self) -> usize {
         self.sessions.len()
-    }
-
-    pub fn last_decision(&self) -> Option<Decision> {
-        self.last_decision
     }
 
     /// The decision the last [`Self::handle_datagram`] replied with (its reply is queued
@@ -434,7 +428,6 @@ impl<A: Clone + Eq + Hash> ControllerCore<A> {
         }
         session.tx_seq += 1;
         let answer = answer_to(&sensor, &decision, session.tx_seq, secs_to_ns(now));
-        self.last_decision = Some(decision);
         let key = self.key.as_deref();
         match reply_bytes(key, &session.validation, &mut self.counters, answer, plan) {
             Some(buf) => {

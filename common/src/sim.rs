@@ -95,12 +95,9 @@ pub fn step_observed<D: DelaySource, O: LoopObserver>(
             match tx.dir {
                 Dir::Up => {
                     let peer = u32::try_from(tx.flow).expect("fewer than 2^32 flows");
-                    let replies = controller.counters().replies;
                     controller.handle_datagram(now, peer, &tx.payload);
-                    if controller.counters().replies > replies {
-                        if let Some(d) = controller.last_decision() {
-                            obs.decision(now, &d);
-                        }
+                    if let Some(d) = controller.poll_decision() {
+                        obs.decision(now, &d);
                     }
                     while let Some((peer, reply)) = controller.poll_transmit() {
                         obs.sent(now, Dir::Down, &reply);

@@ -40,7 +40,7 @@ fn a_huge_reported_rtt_is_taken_at_the_ceiling() {
             let mut d = Vec::new();
             for k in 1..=20 {
                 c.handle_datagram(k as f64 * 0.01, 0, &sample(k, rtt));
-                d.push(c.last_decision().map(|d| (d.tau_hat, d.cmd)));
+                d.push(c.poll_decision().map(|d| (d.tau_hat, d.cmd)));
             }
             runs.push(d);
         }
