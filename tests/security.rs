@@ -33,7 +33,7 @@ fn plant_run(dir: &std::path::Path, name: &str, to: SocketAddr, extra: &[&str]) 
     let args = [
         &[
             "--loop",
-            "stop-and-wait",
+            "periodic",
             "--path",
             "turn90",
             "--max-time",
