@@ -23,10 +23,9 @@ use std::time::Duration;
 
 const KEY: &str = "security test key: 0123456789abcdef0123456789abcdef\n";
 
-/// Run the plant against `to` on turn90, in the stop-and-wait loop (docs/RELIABILITY.md's
-/// tables are of that loop: in the periodic loop this path's J1 takes a few distinct values
-/// from one run to the next, attack or not, too far apart for a 10 % criterion); its
-/// summary.
+/// Run the plant against `to` on turn90, in the periodic loop, the default (judged on J:
+/// through the proxy's 0.2 s, the stop-and-wait loop's J jumps by up to a quarter between
+/// runs on a loaded host, docs/RELIABILITY.md "Why the periodic loop"); its summary.
 fn plant_run(dir: &std::path::Path, name: &str, to: SocketAddr, extra: &[&str]) -> Value {
     let summary = dir.join(format!("{name}.json"));
     let s = summary.display().to_string();
