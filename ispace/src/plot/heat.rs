@@ -1,6 +1,6 @@
 //! Heat maps with optional contour lines (marching squares) over a rectangular grid.
 
-use super::{escape, fmt_sig, fmt_tick};
+use super::{escape, fmt_sig, fmt_tick, Frame};
 use std::fmt::Write;
 
 /// Values `z[iy][ix]` over the grid `xs` x `ys` (both increasing). `NaN` cells are grey.
@@ -96,26 +96,6 @@ pub fn contour_segments(g: &Grid, c: f64) -> Vec<[[f64; 2]; 2]> {
     segs
 }
 
-/// The plot area in the SVG (margins, size) and the data range it shows.
-struct Frame {
-    ml: f64,
-    mt: f64,
-    pw: f64,
-    ph: f64,
-    x: (f64, f64),
-    y: (f64, f64),
-}
-
-impl Frame {
-    fn sx(&self, x: f64) -> f64 {
-        self.ml + (x - self.x.0) / (self.x.1 - self.x.0) * self.pw
-    }
-
-    fn sy(&self, y: f64) -> f64 {
-        self.mt + (self.y.1 - y) / (self.y.1 - self.y.0) * self.ph
-    }
-}
-
 /// A heat map of `g` with a colour bar; with `contours > 0`, that many labelled iso-lines.
 pub fn heatmap(
     title: &str,
@@ -129,12 +109,17 @@ pub fn heatmap(
     let (lo, hi) = g.range();
     let (ex, ey) = (edges(&g.xs), edges(&g.ys));
     let f = Frame {
+        left: 0.0,
+        top: 0.0,
+        h,
         ml: 70.0,
         mt: 40.0,
         pw: 440.0,
         ph: 360.0,
-        x: (ex[0], ex[ex.len() - 1]),
-        y: (ey[0], ey[ey.len() - 1]),
+        x0: ex[0],
+        x1: ex[ex.len() - 1],
+        y0: ey[0],
+        y1: ey[ey.len() - 1],
     };
     let mut svg = String::new();
     let _ = writeln!(

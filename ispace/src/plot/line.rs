@@ -1,6 +1,6 @@
 //! Line panels (x-y series, vertical markers, optional equal aspect) laid out in a grid.
 
-use super::{escape, fmt_tick, ticks};
+use super::{escape, fmt_tick, ticks, Frame};
 use std::fmt::Write;
 
 /// One polyline (or, with `dots`, a scatter) in a panel.
@@ -222,31 +222,6 @@ impl Panel {
             );
             lx += 30.0 + 7.0 * s.label.len() as f64;
         }
-    }
-}
-
-/// A panel's plot area in the SVG (its rectangle, margins) and the data range it shows.
-struct Frame {
-    left: f64,
-    top: f64,
-    h: f64,
-    ml: f64,
-    mt: f64,
-    pw: f64,
-    ph: f64,
-    x0: f64,
-    x1: f64,
-    y0: f64,
-    y1: f64,
-}
-
-impl Frame {
-    fn sx(&self, x: f64) -> f64 {
-        self.left + self.ml + (x - self.x0) / (self.x1 - self.x0) * self.pw
-    }
-
-    fn sy(&self, y: f64) -> f64 {
-        self.top + self.mt + (self.y1 - y) / (self.y1 - self.y0) * self.ph
     }
 }
 

@@ -63,6 +63,33 @@ pub fn fmt_sig(v: f64) -> String {
     fmt_tick(format!("{v:.digits$}").parse().unwrap_or(v))
 }
 
+/// A plot area in an SVG (its rectangle's corner `left`, `top` and height `h`, the margins
+/// `ml`, `mt`, the area's size `pw` x `ph`) and the data range it shows: the one mapping
+/// from data to pixels of the line panels and the heat maps.
+pub(crate) struct Frame {
+    pub(crate) left: f64,
+    pub(crate) top: f64,
+    pub(crate) h: f64,
+    pub(crate) ml: f64,
+    pub(crate) mt: f64,
+    pub(crate) pw: f64,
+    pub(crate) ph: f64,
+    pub(crate) x0: f64,
+    pub(crate) x1: f64,
+    pub(crate) y0: f64,
+    pub(crate) y1: f64,
+}
+
+impl Frame {
+    pub(crate) fn sx(&self, x: f64) -> f64 {
+        self.left + self.ml + (x - self.x0) / (self.x1 - self.x0) * self.pw
+    }
+
+    pub(crate) fn sy(&self, y: f64) -> f64 {
+        self.top + self.mt + (self.y1 - y) / (self.y1 - self.y0) * self.ph
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
