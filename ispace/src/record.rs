@@ -5,7 +5,7 @@ use anyhow::Context;
 use common::proxy_core::DelayRecord;
 use common::rtt::Dir;
 use common::scenario::Resolved;
-use recording::{RecordSummary, Recorder, TimeBase};
+use recording::{Crcs, RecordSummary, Recorder, TimeBase};
 use serde_json::{json, Value};
 use std::path::Path;
 
@@ -108,11 +108,14 @@ fn read_delays(text: &str) -> Vec<DelayRecord> {
         .collect()
 }
 
-/// A recording of `resolved` into `path`, its scenario and path written first.
-pub fn start(path: &Path, resolved: &Resolved, base: TimeBase) -> anyhow::Result<Recorder> {
+/// A virtual-time run's recording of `resolved` into `path`, its scenario and path written
+/// first. The file is made again from its scenario, so its writer skips the CRCs
+/// ([`Crcs::Skipped`]).
+pub fn start_virtual(path: &Path, resolved: &Resolved) -> anyhow::Result<Recorder> {
     let plant_id = common::plant_core::PlantConfig::default().plant_id;
-    let mut rec = Recorder::create(path, base, resolved.key.clone())
-        .with_context(|| format!("creating {}", path.display()))?;
+    let mut rec =
+        Recorder::create_with(path, TimeBase::VIRTUAL, resolved.key.clone(), Crcs::Skipped)
+            .with_context(|| format!("creating {}", path.display()))?;
     rec.scenario(&resolved.scenario.to_toml())?;
     rec.path(plant_id, 0.0, &resolved.path)?;
     Ok(rec)

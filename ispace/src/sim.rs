@@ -14,7 +14,6 @@ use common::proxy_core::{ProxyCore, ProxyCoreConfig};
 use common::rtt::{Dir, ImpairCounts, NetworkDrops, RttPairing};
 use common::scenario::{Resolved, Weights};
 use recording::deferred::Deferred;
-use recording::TimeBase;
 use shell::exit::config_err;
 use std::io::Write;
 
@@ -111,7 +110,7 @@ pub fn main(args: RunOptions) -> anyhow::Result<()> {
     let mcap = out.join(crate::record::RUN_MCAP);
     let (outcome, recorded) = match args.writes(Output::Mcap) {
         true => {
-            let mut rec = crate::record::start(&mcap, &resolved, TimeBase::VIRTUAL)?;
+            let mut rec = crate::record::start_virtual(&mcap, &resolved)?;
             rec.set_layout(args.layout());
             let plant_id = resolved.plant_config(&weights).plant_id;
             // The recording is encoded on a thread of its own, beside the run.
@@ -304,7 +303,7 @@ mod tests {
     /// topics, times and bytes, in the same order; and a loss run (resends, drops) too.
     #[test]
     fn the_recorder_thread_writes_what_the_run_thread_would() {
-        use recording::{observe::SimRecorder, read, Recorder};
+        use recording::{observe::SimRecorder, read, Recorder, TimeBase};
         let dir = std::env::temp_dir().join(format!("ispace-sim-deferred-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         for argv in [

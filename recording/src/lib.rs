@@ -26,6 +26,7 @@ mod staged;
 pub mod topics;
 
 pub use recorder::{CostSoFar, Layout, RecordSummary, Recorder, TimeBase};
+pub use sink::Crcs;
 pub use topics::Kind;
 
 /// Why a recording failed.

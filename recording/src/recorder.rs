@@ -4,7 +4,7 @@
 
 use crate::live::Live;
 use crate::msgs::{self, Header, PoseStamped, Time};
-use crate::sink::{McapSink, Written};
+use crate::sink::{Crcs, McapSink, Written};
 use crate::topics::{base_link, Kind, MAP};
 use crate::{cdr, schema, RecordError};
 use common::controller_core::Decision;
@@ -188,6 +188,17 @@ impl Recorder {
         Self::new(Some(path), None, base, key)
     }
 
+    /// [`Recorder::create`], its CRCs as `crcs` says.
+    pub fn create_with(
+        path: &FsPath,
+        base: TimeBase,
+        key: Option<Arc<Key>>,
+        crcs: Crcs,
+    ) -> Result<Self, RecordError> {
+        let sink = McapSink::create_with(path, crcs)?;
+        Ok(Self::over(Some(sink), None, base, key))
+    }
+
     /// Record into the file `path`, stream to `live`, or both.
     pub fn new(
         path: Option<&FsPath>,
@@ -195,8 +206,18 @@ impl Recorder {
         base: TimeBase,
         key: Option<Arc<Key>>,
     ) -> Result<Self, RecordError> {
-        Ok(Self {
-            sink: path.map(McapSink::create).transpose()?,
+        let sink = path.map(McapSink::create).transpose()?;
+        Ok(Self::over(sink, live, base, key))
+    }
+
+    fn over(
+        sink: Option<McapSink>,
+        live: Option<Live>,
+        base: TimeBase,
+        key: Option<Arc<Key>>,
+    ) -> Self {
+        Self {
+            sink,
             live,
             base,
             key,
@@ -207,7 +228,7 @@ impl Recorder {
             scratch: Vec::with_capacity(1024),
             undecodable: 0,
             last: None,
-        })
+        }
     }
 
     /// Record the ground truth as `layout` says (before the first row).

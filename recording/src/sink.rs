@@ -150,9 +150,26 @@ fn open_new(path: &Path) -> std::io::Result<std::fs::File> {
         .open(path)
 }
 
+/// Whether a file's writer computes the CRCs of its chunks and data section.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Crcs {
+    /// Computed: a chunk damaged by the disk or a copy is found, also in a file that
+    /// `ispace recover` completed. For a process that records as it runs.
+    #[default]
+    Computed,
+    /// Skipped (0, "not computed", in the file): for a file made again from its scenario
+    /// in milliseconds, a virtual-time run's. The `mcap` crate computes a chunk's CRC write
+    /// by write, and the data section's only from the chunks' (it cannot keep one without
+    /// the other): a quarter of its writer thread's instructions (docs/PERFORMANCE.md, "One
+    /// `ispace sim` process").
+    Skipped,
+}
+
 /// How the files are written.
-fn write_options() -> mcap::WriteOptions {
+fn write_options(crcs: Crcs) -> mcap::WriteOptions {
     mcap::WriteOptions::new()
+        .calculate_chunk_crcs(crcs == Crcs::Computed)
+        .calculate_data_section_crc(crcs == Crcs::Computed)
         .profile(PROFILE)
         .library(concat!("ispace recording ", env!("CARGO_PKG_VERSION")))
         .compression(None)
@@ -298,12 +315,17 @@ pub struct McapSink {
 }
 
 impl McapSink {
-    /// Create (truncate) `path` and start its writer thread.
+    /// Create (truncate) `path` and start its writer thread, its CRCs computed.
     pub fn create(path: &Path) -> Result<Self, RecordError> {
+        Self::create_with(path, Crcs::Computed)
+    }
+
+    /// [`McapSink::create`], its CRCs as `crcs` says.
+    pub fn create_with(path: &Path, crcs: Crcs) -> Result<Self, RecordError> {
         let shown = path.display().to_string();
         let file = open_new(path).map_err(|e| RecordError::Io(shown.clone(), e))?;
         let staged = Staged::new(file);
-        let w = write_options().create(staged.clone())?;
+        let w = write_options(crcs).create(staged.clone())?;
         staged
             .lock()
             .commit(true)

@@ -6,7 +6,7 @@ use common::rtt::{RttModel, RttSpec};
 use common::scenario::{NetworkConfig, PlantSettings};
 
 /// Draws of the law that estimate its mean and median (seeded: the same every run).
-const DRAWS: usize = 10_000;
+const DRAWS: usize = 2_000;
 
 /// A delay at least this long (s) is taken for milliseconds written as seconds.
 pub const MS_LIKE_S: f64 = 5.0;
@@ -19,8 +19,7 @@ pub fn warnings(plant: &PlantSettings, net: &NetworkConfig) -> Vec<String> {
         return w;
     };
     let mut draws: Vec<f64> = (0..DRAWS).map(|_| base.next_rtt()).collect();
-    draws.sort_by(f64::total_cmp);
-    let median = draws[DRAWS / 2];
+    let median = *draws.select_nth_unstable_by(DRAWS / 2, f64::total_cmp).1;
     let mean = draws.iter().sum::<f64>() / DRAWS as f64 + net.extra_delay;
     if median >= MS_LIKE_S {
         let what = match &net.rtt {

@@ -232,15 +232,15 @@ fn series(svg: &mut String, f: &Frame, s: &Series) {
         .iter()
         .filter(|p| p[0].is_finite() && p[1].is_finite())
         .collect();
+    // Pixels with one decimal, as `{:.1}` writes them (`push_fixed`: thousands of points).
+    let px = |out: &mut String, v: f64| common::decimal::push_fixed(out, v, 1);
     if s.dots {
         for p in pts {
-            let _ = writeln!(
-                svg,
-                r#"<circle cx="{:.1}" cy="{:.1}" r="2.5" fill="{}"/>"#,
-                f.sx(p[0]),
-                f.sy(p[1]),
-                s.color
-            );
+            svg.push_str(r#"<circle cx=""#);
+            px(svg, f.sx(p[0]));
+            svg.push_str(r#"" cy=""#);
+            px(svg, f.sy(p[1]));
+            let _ = writeln!(svg, r#"" r="2.5" fill="{}"/>"#, s.color);
         }
         return;
     }
@@ -248,7 +248,10 @@ fn series(svg: &mut String, f: &Frame, s: &Series) {
     let stride = (pts.len() / 2000).max(1);
     for (i, p) in pts.iter().enumerate() {
         if i % stride == 0 || i + 1 == pts.len() {
-            let _ = write!(d, "{:.1},{:.1} ", f.sx(p[0]), f.sy(p[1]));
+            px(&mut d, f.sx(p[0]));
+            d.push(',');
+            px(&mut d, f.sy(p[1]));
+            d.push(' ');
         }
     }
     let _ = writeln!(
