@@ -46,90 +46,11 @@ pub fn drive(to: std::net::SocketAddr, n: usize, t: f64, secs: f64) -> anyhow::R
         .iter()
         .map(|s| {
             let (s, answered, stop) = (s.clone(), answered.clone(), stop.clone());
-            std::thread::spawn(move || {
-                let mut rtts = Vec::new();
-                let mut got = 0u64;
-                // Blocking recvmmsg: one wake-up takes every reply already queued.
-                let mut rb = RecvBatch::new(64);
-                while !stop.load(Ordering::Relaxed) {
-                    let Ok(n) = rb.recv_wait(s.as_raw_fd()) else {
-                        continue;
-                    };
-                    let now = start.elapsed().as_secs_f64();
-                    for d in rb.iter().take(n) {
-                        let Ok(Packet::Control(c)) = wire::decode(d.bytes) else {
-                            continue;
-                        };
-                        if let Some(a) = answered.get(c.header.plant_id as usize) {
-                            if a.fetch_max(c.echo_sample_seq, Ordering::AcqRel) < c.echo_sample_seq
-                            {
-                                got += 1;
-                                let sent = c.echo_sample_time_ns as f64 * 1e-9;
-                                rtts.push(now - sent);
-                            }
-                        }
-                    }
-                }
-                (got, rtts)
-            })
+            std::thread::spawn(move || read_answers(&s, &answered, &stop, start))
         })
         .collect();
-    let mut batches: Vec<SendBatch> = socks.iter().map(|_| SendBatch::new(64)).collect();
-    let mut seqs = vec![0u64; n];
-    let mut sent = 0u64;
-    let mut buf = Vec::with_capacity(wire::MAX_DATAGRAM);
-    let slot = t / n as f64;
     let end = start + Duration::from_secs_f64(secs);
-    let mut k: u64 = 0;
-    loop {
-        let at = start + Duration::from_secs_f64(k as f64 * slot);
-        if at >= end {
-            break;
-        }
-        // Send in ~1 ms bursts, each socket's share with one sendmmsg, and sleep between
-        // them (a spinning generator would take the core the controller needs).
-        let now = Instant::now();
-        if at > now + Duration::from_millis(1) {
-            sent += flush(&socks, &mut batches);
-            std::thread::sleep(at - now);
-        }
-        let id = (k % n as u64) as usize;
-        k += 1;
-        if answered[id].load(Ordering::Acquire) != seqs[id] {
-            continue;
-        }
-        seqs[id] += 1;
-        let seq = seqs[id];
-        let now_ns = (start.elapsed().as_secs_f64() * 1e9) as u64;
-        let pkt = Packet::Sensor(SensorPacket {
-            header: Header {
-                plant_id: id as u32,
-                epoch: 1,
-                seq,
-                send_time_ns: now_ns,
-            },
-            sample_seq: seq,
-            sample_time_ns: now_ns,
-            pose: Pose {
-                x: 0.0,
-                y: 0.0,
-                phi: std::f64::consts::FRAC_PI_2,
-            },
-            applied_sample_seq: seq - 1,
-            applied: Cmd::new(0.2, 0.0),
-            wheel_speeds: [5.5, 5.5],
-            rtt_sample_seq: seq - 1,
-            last_rtt_s: 1e-4,
-        });
-        buf.clear();
-        wire::encode(&pkt, &mut buf);
-        let b = id % socks.len();
-        if batches[b].is_full() {
-            sent += flush(&socks, &mut batches);
-        }
-        batches[b].push(&buf, to);
-    }
-    sent += flush(&socks, &mut batches);
+    let sent = send_ticks(&socks, to, &answered, (start, end), t);
     std::thread::sleep(Duration::from_millis(100));
     stop.store(true, Ordering::Relaxed);
     let mut load = Load {
@@ -143,6 +64,110 @@ pub fn drive(to: std::net::SocketAddr, n: usize, t: f64, secs: f64) -> anyhow::R
         load.loop_rtt.extend(rtts);
     }
     Ok(load)
+}
+
+/// A receiver thread: every answer on `s` until `stop`, marked in `answered`; the answers
+/// counted and their loop RTTs (s, on the clock started at `start`).
+fn read_answers(
+    s: &UdpSocket,
+    answered: &[AtomicU64],
+    stop: &AtomicBool,
+    start: Instant,
+) -> (u64, Vec<f64>) {
+    let mut rtts = Vec::new();
+    let mut got = 0u64;
+    // Blocking recvmmsg: one wake-up takes every reply already queued.
+    let mut rb = RecvBatch::new(64);
+    while !stop.load(Ordering::Relaxed) {
+        let Ok(n) = rb.recv_wait(s.as_raw_fd()) else {
+            continue;
+        };
+        let now = start.elapsed().as_secs_f64();
+        for d in rb.iter().take(n) {
+            let Ok(Packet::Control(c)) = wire::decode(d.bytes) else {
+                continue;
+            };
+            if let Some(a) = answered.get(c.header.plant_id as usize) {
+                if a.fetch_max(c.echo_sample_seq, Ordering::AcqRel) < c.echo_sample_seq {
+                    got += 1;
+                    let sent = c.echo_sample_time_ns as f64 * 1e-9;
+                    rtts.push(now - sent);
+                }
+            }
+        }
+    }
+    (got, rtts)
+}
+
+/// Each plant's sample at its tick (period `t`, the plants staggered over it) from
+/// `start` to `end`, to `to`, when its previous one was answered: the samples the kernel
+/// took.
+fn send_ticks(
+    socks: &[Arc<UdpSocket>],
+    to: std::net::SocketAddr,
+    answered: &[AtomicU64],
+    (start, end): (Instant, Instant),
+    t: f64,
+) -> u64 {
+    let n = answered.len();
+    let mut batches: Vec<SendBatch> = socks.iter().map(|_| SendBatch::new(64)).collect();
+    let mut seqs = vec![0u64; n];
+    let mut sent = 0u64;
+    let mut buf = Vec::with_capacity(wire::MAX_DATAGRAM);
+    let slot = t / n as f64;
+    let mut k: u64 = 0;
+    loop {
+        let at = start + Duration::from_secs_f64(k as f64 * slot);
+        if at >= end {
+            break;
+        }
+        // Send in ~1 ms bursts, each socket's share with one sendmmsg, and sleep between
+        // them (a spinning generator would take the core the controller needs).
+        let now = Instant::now();
+        if at > now + Duration::from_millis(1) {
+            sent += flush(socks, &mut batches);
+            std::thread::sleep(at - now);
+        }
+        let id = (k % n as u64) as usize;
+        k += 1;
+        if answered[id].load(Ordering::Acquire) != seqs[id] {
+            continue;
+        }
+        seqs[id] += 1;
+        let now_ns = (start.elapsed().as_secs_f64() * 1e9) as u64;
+        buf.clear();
+        wire::encode(&sample(id as u32, seqs[id], now_ns), &mut buf);
+        let b = id % socks.len();
+        if batches[b].is_full() {
+            sent += flush(socks, &mut batches);
+        }
+        batches[b].push(&buf, to);
+    }
+    sent + flush(socks, &mut batches)
+}
+
+/// Plant `id`'s sample `seq`, taken and sent at `now_ns`: moving straight at 0.2 m/s.
+fn sample(id: u32, seq: u64, now_ns: u64) -> Packet {
+    Packet::Sensor(SensorPacket {
+        header: Header {
+            plant_id: id,
+            epoch: 1,
+            seq,
+            send_time_ns: now_ns,
+        },
+        sample_seq: seq,
+        sample_time_ns: now_ns,
+        pose: Pose {
+            x: 0.0,
+            y: 0.0,
+            phi: std::f64::consts::FRAC_PI_2,
+        },
+        applied_sample_seq: seq - 1,
+        applied: Cmd::new(0.2, 0.0),
+        wheel_speeds: [5.5, 5.5],
+        rtt_sample_seq: seq - 1,
+        last_rtt_s: 1e-4,
+    })
 }
 
 /// Send every queued sample; the number the kernel took.

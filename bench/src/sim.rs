@@ -113,17 +113,42 @@ fn replay(scenario: &Resolved, cmds: &[(f64, Cmd)]) -> Vec<[f64; 4]> {
 
 pub fn run(repeats: usize, with_python: bool) -> anyhow::Result<Vec<Row>> {
     let scenario = set_a_scenario()?;
+    let (loop_row, sim_s, wall, cmds) = in_process(&scenario, repeats)?;
+    let mut rows = vec![loop_row, one_process(repeats, sim_s, wall)?];
+    // The ODE alone, Rust vs SciPy, on the same command sequence.
+    let t0 = Instant::now();
+    let mut rust = Vec::new();
+    let reps = 20;
+    for _ in 0..reps {
+        rust = replay(&scenario, &cmds);
+    }
+    let rust_wall = t0.elapsed().as_secs_f64() / reps as f64;
+    rows.push(match with_python {
+        true => scipy_row(&scenario, &cmds, &rust, rust_wall)?,
+        false => Row::new(
+            "4. ODE replay (Rust integrator)",
+            "-",
+            format!("{:.2} ms for {sim_s:.2} s simulated", rust_wall * 1e3),
+            "SciPy not run (--no-python)".into(),
+        ),
+    });
+    Ok(rows)
+}
+
+/// The Set-A loop in this process, `repeats` times: its row, the simulated seconds, the
+/// median wall time (s), and the commands of the last run.
+fn in_process(scenario: &Resolved, repeats: usize) -> anyhow::Result<(Row, f64, f64, Commands)> {
     let mut walls = Vec::new();
     let (mut sim_s, mut cmds) = (0.0, Vec::new());
     for _ in 0..repeats.max(1) {
-        let (s, w, c) = set_a(&scenario)?;
+        let (s, w, c) = set_a(scenario)?;
         walls.push(w);
         sim_s = s;
         cmds = c;
     }
     let wall = util::quantile(&walls, 0.5);
     let speed = sim_s / wall;
-    let mut rows = vec![Row::new(
+    let row = Row::new(
         &format!("4. simulation speed, {SET_A}, 10-state model"),
         ">= 2000x, run <= 10 ms",
         format!(
@@ -134,16 +159,18 @@ pub fn run(repeats: usize, with_python: bool) -> anyhow::Result<Vec<Row>> {
         "real time: 1x".into(),
     )
     .ratio(speed)
-    .pass(speed >= 2000.0 && wall <= 0.010)];
-    // The same run as a process: what a user of `ispace sim` waits for.
+    .pass(speed >= 2000.0 && wall <= 0.010);
+    Ok((row, sim_s, wall, cmds))
+}
+
+/// The same run as one `ispace sim` process, `repeats` times, interleaved with the process
+/// writing `summary.json` alone (what the outputs cost) and with the odometry at every tick
+/// (`nav_msgs/Odometry`, two 36-double covariance arrays each: the recording's former
+/// layout of the ground truth, for its cost). `sim_s`, `wall`: the in-process run's.
+fn one_process(repeats: usize, sim_s: f64, wall: f64) -> anyhow::Result<Row> {
     util::ensure_packages(&["ispace"])?;
     let dir = util::scratch("sim")?;
-    let mut proc_walls = Vec::new();
-    // The same process writing summary.json alone, interleaved: what the outputs cost.
-    let mut bare_walls = Vec::new();
-    // And with the odometry at every tick (`nav_msgs/Odometry`, two 36-double covariance
-    // arrays each): the recording's former layout of the ground truth, for its cost.
-    let mut odom_walls = Vec::new();
+    let (mut proc_walls, mut bare_walls, mut odom_walls) = (Vec::new(), Vec::new(), Vec::new());
     let mut proc_sim_s = 0.0;
     let (mut mcap_bytes, mut odom_bytes) = (0, 0);
     let mcap = dir.join("ispace-sim").join("run.mcap");
@@ -159,56 +186,77 @@ pub fn run(repeats: usize, with_python: bool) -> anyhow::Result<Vec<Row>> {
     if proc_sim_s != sim_s {
         bail!("ispace sim ran another run (J2 {proc_sim_s} s, in-process {sim_s} s)");
     }
-    let proc_wall = util::quantile(&proc_walls, 0.5);
-    let bare_wall = util::quantile(&bare_walls, 0.5);
-    let odom_wall = util::quantile(&odom_walls, 0.5);
-    let proc_speed = proc_sim_s / proc_wall;
-    rows.push(
-        Row::new(
-            "4. one `ispace sim` process (default scenario, Set A), start-up and outputs \
-             included (same run)",
-            ">= 1000x",
-            format!(
-                "{proc_speed:.0}x ({:.2} ms, median of {}; run.mcap {:.2} MB)",
-                proc_wall * 1e3,
-                proc_walls.len(),
-                mcap_bytes as f64 * 1e-6
-            ),
-            format!(
-                "in-process loop {:.2} ms; the process with `--outputs summary` {:.2} ms \
-                 ({:.0}x); with `--odom-every 1` {:.2} ms ({:.0}x, run.mcap {:.2} MB)",
-                wall * 1e3,
-                bare_wall * 1e3,
-                proc_sim_s / bare_wall,
-                odom_wall * 1e3,
-                proc_sim_s / odom_wall,
-                odom_bytes as f64 * 1e-6
-            ),
-        )
-        .ratio(proc_speed)
-        .pass(proc_speed >= 1000.0),
+    let median = |w: &[f64]| util::quantile(w, 0.5);
+    let (proc_wall, bare_wall, odom_wall) = (
+        median(&proc_walls),
+        median(&bare_walls),
+        median(&odom_walls),
     );
-    // The ODE alone, Rust vs SciPy, on the same command sequence.
-    let t0 = Instant::now();
-    let mut rust = Vec::new();
-    let reps = 20;
-    for _ in 0..reps {
-        rust = replay(&scenario, &cmds);
-    }
-    let rust_wall = t0.elapsed().as_secs_f64() / reps as f64;
-    if !with_python {
-        rows.push(Row::new(
-            "4. ODE replay (Rust integrator)",
-            "-",
-            format!("{:.2} ms for {sim_s:.2} s simulated", rust_wall * 1e3),
-            "SciPy not run (--no-python)".into(),
-        ));
-        return Ok(rows);
-    }
+    let proc_speed = proc_sim_s / proc_wall;
+    Ok(Row::new(
+        "4. one `ispace sim` process (default scenario, Set A), start-up and outputs \
+         included (same run)",
+        ">= 1000x",
+        format!(
+            "{proc_speed:.0}x ({:.2} ms, median of {}; run.mcap {:.2} MB)",
+            proc_wall * 1e3,
+            proc_walls.len(),
+            mcap_bytes as f64 * 1e-6
+        ),
+        format!(
+            "in-process loop {:.2} ms; the process with `--outputs summary` {:.2} ms \
+             ({:.0}x); with `--odom-every 1` {:.2} ms ({:.0}x, run.mcap {:.2} MB)",
+            wall * 1e3,
+            bare_wall * 1e3,
+            proc_sim_s / bare_wall,
+            odom_wall * 1e3,
+            proc_sim_s / odom_wall,
+            odom_bytes as f64 * 1e-6
+        ),
+    )
+    .ratio(proc_speed)
+    .pass(proc_speed >= 1000.0))
+}
+
+/// The ODE on the commands `cmds` by SciPy `solve_ivp` (Radau) against the Rust replay
+/// `rust` (which took `rust_wall` s): the speed ratio and the largest position difference.
+fn scipy_row(
+    scenario: &Resolved,
+    cmds: &[(f64, Cmd)],
+    rust: &[[f64; 4]],
+    rust_wall: f64,
+) -> anyhow::Result<Row> {
+    let dir = util::scratch("sim")?;
+    let (out, py_wall) = solve_ivp(scenario, cmds, &dir)?;
+    let (maxd, compared) = largest_difference(&std::fs::read_to_string(&out)?, rust);
+    let ratio = py_wall / rust_wall;
+    Ok(Row::new(
+        "4. ODE on the same commands: Rust vs SciPy solve_ivp (Radau)",
+        "ratio >= 100, largest position difference < 1e-6 m",
+        format!(
+            "Rust {:.2} ms; largest position difference {:.2e} m over {compared} of {} \
+             ticks",
+            rust_wall * 1e3,
+            maxd,
+            rust.len()
+        ),
+        format!("SciPy {:.0} ms", py_wall * 1e3),
+    )
+    .ratio(ratio)
+    .pass(ratio >= 100.0 && maxd < MAX_SCIPY_DIFF_M))
+}
+
+/// `bench/python/ugv_ivp.py` on `cmds` (written to `dir` as CSV with the robot's
+/// parameters): the CSV it wrote and its wall time (s).
+fn solve_ivp(
+    scenario: &Resolved,
+    cmds: &[(f64, Cmd)],
+    dir: &std::path::Path,
+) -> anyhow::Result<(std::path::PathBuf, f64)> {
     let csv = dir.join("commands.csv");
     let mut f = std::io::BufWriter::new(std::fs::File::create(&csv)?);
     writeln!(f, "t,v_ref,omega_ref")?;
-    for (t, c) in &cmds {
+    for (t, c) in cmds {
         writeln!(f, "{t:.9},{:.17e},{:.17e}", c.v, c.omega)?;
     }
     f.flush()?;
@@ -239,10 +287,14 @@ pub fn run(repeats: usize, with_python: bool) -> anyhow::Result<Vec<Row>> {
         .context("wall_s line")?
         .trim()
         .parse()?;
-    // The largest position difference over every tick; a tick SciPy did not give (or gave
-    // unreadable) counts as a difference of infinity.
+    Ok((out, py_wall))
+}
+
+/// The largest position difference between SciPy's CSV `text` and the Rust poses over
+/// every tick, and the ticks compared; a tick SciPy did not give (or gave unreadable)
+/// counts as a difference of infinity.
+fn largest_difference(text: &str, rust: &[[f64; 4]]) -> (f64, usize) {
     let mut maxd: f64 = 0.0;
-    let text = std::fs::read_to_string(&out)?;
     let mut compared = 0usize;
     for (l, r) in text.lines().skip(1).zip(rust.iter()) {
         let v: Vec<f64> = l.split(',').filter_map(|x| x.parse().ok()).collect();
@@ -257,24 +309,7 @@ pub fn run(repeats: usize, with_python: bool) -> anyhow::Result<Vec<Row>> {
     if compared < rust.len() {
         maxd = f64::INFINITY;
     }
-    let ratio = py_wall / rust_wall;
-    rows.push(
-        Row::new(
-            "4. ODE on the same commands: Rust vs SciPy solve_ivp (Radau)",
-            "ratio >= 100, largest position difference < 1e-6 m",
-            format!(
-                "Rust {:.2} ms; largest position difference {:.2e} m over {compared} of {} \
-                 ticks",
-                rust_wall * 1e3,
-                maxd,
-                rust.len()
-            ),
-            format!("SciPy {:.0} ms", py_wall * 1e3),
-        )
-        .ratio(ratio)
-        .pass(ratio >= 100.0 && maxd < MAX_SCIPY_DIFF_M),
-    );
-    Ok(rows)
+    (maxd, compared)
 }
 
 /// `pip install scipy` when it is missing (the bench's only setup step).
