@@ -79,11 +79,14 @@ impl Fast {
         }
         let unit = POW10[places];
         let scaled = a * unit as f64;
-        let frac = scaled - scaled.floor();
+        // Below 2^40: the truncation is the floor, and both it and `frac` are exact (no
+        // call to `floor` or `round`, which this target has no instruction for).
+        let whole = scaled as u64;
+        let frac = scaled - whole as f64;
         if (frac - 0.5).abs() < TIE_MARGIN {
             return None;
         }
-        let n = scaled.round() as u64;
+        let n = whole + u64::from(frac > 0.5);
         let mut f = Fast {
             buf: [b'0'; 16],
             len: 0,

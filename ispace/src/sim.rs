@@ -96,9 +96,13 @@ pub fn main(args: RunOptions) -> anyhow::Result<()> {
     // The plot's points, as the CSV's text gives them.
     let mut traj: Vec<[f64; 2]> = Vec::new();
     let mut write_err = None;
+    let mut line = Vec::with_capacity(128);
     let mut on_row = |row: &TrajectoryRow| {
         if let Some(c) = csv.as_mut() {
-            if let Err(e) = writeln!(c, "{}", row.to_csv()) {
+            line.clear();
+            row.push_csv(&mut line);
+            line.push(b'\n');
+            if let Err(e) = c.write_all(&line) {
                 write_err.get_or_insert(e);
             }
         }

@@ -29,6 +29,13 @@ impl TrajectoryRow {
     /// The row as CSV (no newline): every field with six decimals (`{:.6}`).
     pub fn to_csv(&self) -> String {
         let mut s = Vec::with_capacity(128);
+        self.push_csv(&mut s);
+        // The formatter's text, digits, signs, points and commas: always UTF-8.
+        String::from_utf8(s).unwrap_or_default()
+    }
+
+    /// Append [`TrajectoryRow::to_csv`]'s text to `out` (UTF-8), without a newline.
+    pub fn push_csv(&self, out: &mut Vec<u8>) {
         let fields = [
             self.t,
             self.pose.x,
@@ -43,12 +50,10 @@ impl TrajectoryRow {
         ];
         for (i, x) in fields.into_iter().enumerate() {
             if i > 0 {
-                s.push(b',');
+                out.push(b',');
             }
-            crate::decimal::push_fixed6_bytes(&mut s, x);
+            crate::decimal::push_fixed6_bytes(out, x);
         }
-        // The formatter's text, digits, signs, points and commas: always UTF-8.
-        String::from_utf8(s).unwrap_or_default()
     }
 }
 
