@@ -26,6 +26,10 @@
 //!    goes back to the core;
 //! 4. once a second, asks the core to evict idle flows.
 //!
+//! A `SCHED_FIFO` thread stops spinning (the margin and the linger) while its CPU time over
+//! the kernel's real-time period nears the kernel's allowance ([`RtBudget`]), so real-time
+//! throttling never stops it for the rest of a period.
+//!
 //! The thread owns the sockets and the clock ([`Clock`]: the core's seconds since the
 //! proxy started), the core owns the decisions. No locks, channels or cross-thread
 //! wake-ups per datagram.
@@ -40,6 +44,7 @@ use common::proxy_core::{source_of_addr, FlowEvent, FlowId, Origin, ProxyCore, T
 use common::rtt::{Dir, RttPairing};
 use shell::clock::{arrival, Clock};
 use shell::mmsg::{self, RecvBatch, SendBatch};
+use shell::rt_budget::{self, RtBudget};
 use shell::warm::PathWarmer;
 
 use crate::config::ProxyConfig;
@@ -103,6 +108,8 @@ pub struct Datapath {
     sb: SendBatch,
     due: Vec<Transmit<SocketAddr>>,
     spin: f64,
+    /// Whether the thread may spin now: not near the kernel's real-time allowance.
+    budget: RtBudget,
     /// `--linger-us` (s), and until when (core time) the thread polls for a reply.
     linger: f64,
     linger_until: f64,
@@ -175,6 +182,7 @@ impl Datapath {
             sb: SendBatch::with_slot(BATCH, slot),
             due: Vec::with_capacity(BATCH),
             spin: cfg.spin_margin.as_secs_f64(),
+            budget: RtBudget::new(None),
             linger: cfg.linger.as_secs_f64(),
             linger_until: f64::NEG_INFINITY,
             warmer,
@@ -188,10 +196,19 @@ impl Datapath {
     }
 
     /// Run until the doorbell rings; returns the core's report (everything still queued
-    /// dropped as `shutdown`, the record flushed) or a fatal error.
-    pub fn run(mut self) -> io::Result<Finished> {
+    /// dropped as `shutdown`, the record flushed) or a fatal error. `realtime`: the thread
+    /// runs `SCHED_FIFO`, so it spins only while under the kernel's real-time allowance
+    /// ([`RtBudget`]).
+    pub fn run(mut self, realtime: bool) -> io::Result<Finished> {
+        if realtime {
+            self.budget = RtBudget::new(RtBudget::kernel_allowance());
+        }
         let mut ready = Vec::with_capacity(256);
         loop {
+            let now = self.clock.now();
+            if self.budget.wants_sample(now) {
+                self.budget.handle_cpu(now, rt_budget::thread_cpu_s());
+            }
             let timeout = self.plan_wait()?;
             self.ep.wait(timeout, &mut ready)?;
             for &tok in &ready {
@@ -229,6 +246,7 @@ impl Datapath {
             None => 0,
         };
         Finished {
+            spin_off_s: self.budget.spin_off_s(duration_s),
             core: self.core.finish(),
             duration_s,
             warm_ups: self.warmer.as_ref().map_or(0, |w| w.sent()),
@@ -238,7 +256,12 @@ impl Datapath {
 
     /// The `epoll_wait` timeout (ms) for this iteration, arming the timer if needed.
     fn plan_wait(&mut self) -> io::Result<i32> {
-        if self.clock.now() < self.linger_until {
+        let spin = if self.budget.poll_spin() {
+            self.spin
+        } else {
+            0.0
+        };
+        if spin > 0.0 && self.clock.now() < self.linger_until {
             return Ok(0);
         }
         let Some(next) = self.core.poll_timeout() else {
@@ -250,9 +273,9 @@ impl Datapath {
         // Onto a path idle for over shell::warm::IDLE, the thread wakes `warm_lead` earlier, warms
         // the path once (that send itself meets the cold path) and spins from there.
         let idle = self.warmer.is_some() && now - self.last_sent > shell::warm::IDLE.as_secs_f64();
-        let wake = next - self.spin - if idle { self.warm_lead } else { 0.0 };
+        let wake = next - spin - if idle { self.warm_lead } else { 0.0 };
         // Only ahead of the spin window: a datagram already due is sent, not delayed by it.
-        if idle && wake <= now && next - now > self.spin && self.warmed_for != next {
+        if idle && wake <= now && next - now > spin && self.warmed_for != next {
             if let Some(w) = self.warmer.as_mut() {
                 w.warm();
             }

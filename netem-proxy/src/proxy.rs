@@ -94,7 +94,7 @@ pub async fn run_prepared(
                 tracing::info!("datapath thread: SCHED_FIFO refused; running at normal priority");
             }
             let _ = tx.send(
-                dp.run()
+                dp.run(rt)
                     .map(|done| ProxyReport::new(&cfg, label, listen_addr, rt, done)),
             );
         })

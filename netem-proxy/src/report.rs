@@ -22,6 +22,8 @@ pub struct Finished {
     pub warm_ups: u64,
     /// Lines written to the `--record` file.
     pub record_lines: u64,
+    /// Seconds the datapath did not spin, near the kernel's real-time allowance.
+    pub spin_off_s: f64,
 }
 
 /// The proxy's report.
@@ -70,6 +72,10 @@ pub struct ProxyReport {
     pub pending_discarded: u64,
     /// Lines written to the `--record` file (0 without it).
     pub record_lines: u64,
+    /// Seconds the `SCHED_FIFO` datapath thread did not spin because its CPU time neared
+    /// the kernel's real-time allowance (`kernel.sched_rt_runtime_us`).
+    #[serde(default)]
+    pub spin_off_s: f64,
 }
 
 impl ProxyReport {
@@ -105,6 +111,7 @@ impl ProxyReport {
             warm_ups: done.warm_ups,
             pending_discarded: c.pending_discarded,
             record_lines: done.record_lines,
+            spin_off_s: done.spin_off_s,
         }
     }
 

@@ -12,6 +12,7 @@ pub mod mmsg;
 pub mod out;
 pub mod outcome;
 pub mod pm_qos;
+pub mod rt_budget;
 pub mod sanity;
 pub mod sched;
 pub mod signal;
