@@ -11,7 +11,9 @@
 //! without a wake-up; replies go out with one `sendmmsg` per [`SEND_EVERY`] datagrams
 //! (one: each reply at once). Asked to ([`ServeOptions::realtime`], `--realtime`), the
 //! thread runs `SCHED_FIFO` ([`shell::sched::CONTROLLER_PRIORITY`]), so a datagram's
-//! wake-up does not wait for an ordinary process's time slice. The async caller only waits
+//! wake-up does not wait for an ordinary process's time slice; it then polls only while its
+//! CPU time stays clear of the kernel's real-time allowance ([`shell::rt_budget`]), which
+//! would otherwise stop it for the rest of a second. The async caller only waits
 //! for shutdown; the thread sees it within [`MAX_WAIT`].
 //!
 //! Figures in the [`ControllerReport`]: `arrival_to_send`, from the kernel's arrival stamp
@@ -28,6 +30,7 @@ use common::reservoir::Reservoir;
 use common::stats::Summary;
 use recording::{Recorder, TimeBase};
 use shell::mmsg::{self, RecvBatch, SendBatch};
+use shell::rt_budget::{self, RtBudget};
 use shell::Clock;
 use std::future::Future;
 use std::io;
@@ -173,6 +176,9 @@ fn serve(
         None
     };
     let mut server = Server::new(fd, clock, core, rec, &opts, traffic);
+    if realtime {
+        server.budget = RtBudget::new(RtBudget::kernel_allowance());
+    }
     let mut rx = RecvBatch::new(BATCH);
     while !stop.load(Ordering::Relaxed) {
         let n = server.receive(&mut rx);
@@ -280,6 +286,9 @@ struct Server {
     dominance: proto::drops::Dominance,
     /// Until when the socket is polled rather than waited on (a batch came just before).
     poll_until: Option<Instant>,
+    /// Whether the thread may poll: not near the kernel's real-time allowance (a
+    /// `SCHED_FIFO` thread, `--realtime`).
+    budget: RtBudget,
 }
 
 impl Server {
@@ -311,13 +320,19 @@ impl Server {
             next_timer_check: 0.0,
             dominance: proto::drops::Dominance::new(),
             poll_until: None,
+            budget: RtBudget::new(None),
         }
     }
 
     /// Take what the socket holds into `rx`: polled within [`POLL_WINDOW`] of the last
     /// batch, else waited for (at most [`MAX_WAIT`]). The number of datagrams taken.
     fn receive(&mut self, rx: &mut RecvBatch) -> usize {
-        let polling = self.poll_until.is_some_and(|t| Instant::now() < t);
+        let now = self.clock.now();
+        if self.budget.wants_sample(now) {
+            self.budget.handle_cpu(now, rt_budget::thread_cpu_s());
+        }
+        let polling =
+            self.budget.poll_spin() && self.poll_until.is_some_and(|t| Instant::now() < t);
         let got = match polling {
             true => rx.recv(self.fd),
             false => rx.recv_wait(self.fd),

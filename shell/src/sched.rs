@@ -9,14 +9,16 @@
 
 /// `SCHED_FIFO` priority of the proxy's datapath thread. Low on the real-time scale: it
 /// only has to beat ordinary (CFS) processes. The thread sleeps in `epoll_wait` except
-/// while it has work or a release is due within the spin margin, so it holds at most one
-/// of the machine's cores.
+/// while it has work or a release is due within the spin margin (and spins not at all near
+/// the kernel's real-time allowance, [`crate::rt_budget`]), so it holds at most one of the
+/// machine's cores.
 pub const PROXY_PRIORITY: i32 = 10;
 
 /// `SCHED_FIFO` priority of the controller's I/O thread when asked for (`controller
 /// --realtime`): below the proxy's, whose release instants are the injected delay itself.
-/// It never spins (it sleeps in `recvmmsg` between datagrams), so it takes no more CPU
-/// than its work; but under overload that work is a whole core the other processes lose.
+/// It spins only in its poll window after a batch, and not near the kernel's real-time
+/// allowance ([`crate::rt_budget`]), so it takes little more CPU than its work; but under
+/// overload that work is a whole core the other processes lose.
 pub const CONTROLLER_PRIORITY: i32 = 5;
 
 /// Put the calling thread in `SCHED_FIFO` at `priority` (1..=99); false if refused (e.g.
