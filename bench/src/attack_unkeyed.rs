@@ -177,8 +177,33 @@ fn drop_of(r: &serde_json::Value, reason: &str) -> u64 {
 /// one-datagram proxy sources; one source at up to `per_ms` datagrams a millisecond through
 /// the proxy.
 pub fn run(ids: u32, flows: usize, per_ms: u32) -> anyhow::Result<Vec<Row>> {
-    let mut rows = Vec::new();
+    let mut rows = vec![rtt_attack()?, ids_attack(ids)?];
 
+    // Through a 0.2 s RTT one run's J differs from the next by up to a third on this VM,
+    // attack or not: the medians of three pairs.
+    let (base, attacked, sent, detail) = median_of(3, || flows_attack(flows))?;
+    rows.push(row(
+        &format!("{flows} one-datagram proxy sources before the run, RTT 0.2 s, medians of 3"),
+        base,
+        attacked,
+        sent,
+        detail,
+    ));
+    let (base, attacked, sent, detail) = median_of(3, || flood_attack(per_ms))?;
+    rows.push(row(
+        &format!(
+            "one source at up to {per_ms},000 datagrams/s through the proxy, RTT 0.2 s, medians of 3"
+        ),
+        base,
+        attacked,
+        sent,
+        detail,
+    ));
+    Ok(rows)
+}
+
+/// 150 samples/s reporting an RTT of 3,600 s against `--middleware stream`.
+fn rtt_attack() -> anyhow::Result<Row> {
     let stream = ["--middleware", "stream"];
     let s = Setup::new("attack-rtt", &stream, false)?;
     let base = plant(&s.dir, "base", s.front, &stream)?;
@@ -196,14 +221,17 @@ pub fn run(ids: u32, flows: usize, per_ms: u32) -> anyhow::Result<Vec<Row>> {
     })?;
     let (c, _) = s.finish()?;
     let detail = format!("{} cpu_budget", drop_of(&c, "cpu_budget"));
-    rows.push(row(
+    Ok(row(
         "150 samples/s of RTT 3,600 s, stream",
         base,
         attacked,
         sent,
         detail,
-    ));
+    ))
+}
 
+/// `ids` plant ids from one address, then 20 new ones a millisecond.
+fn ids_attack(ids: u32) -> anyhow::Result<Row> {
     let s = Setup::new("attack-ids", &[], false)?;
     let base = plant(&s.dir, "base", s.front, &[])?;
     let (attacked, sent) = during(&s, &["--id", "7"], move |to, flag| {
@@ -230,35 +258,13 @@ pub fn run(ids: u32, flows: usize, per_ms: u32) -> anyhow::Result<Vec<Row>> {
         drop_of(&c, "source_session_cap"),
         drop_of(&c, "session_table_full")
     );
-    rows.push(row(
+    Ok(row(
         &format!("{ids} plant ids from one address, then 20 new a ms"),
         base,
         attacked,
         sent,
         detail,
-    ));
-
-    // Through a 0.2 s RTT one run's J differs from the next by up to a third on this VM,
-    // attack or not: the medians of three pairs.
-    let (base, attacked, sent, detail) = median_of(3, || flows_attack(flows))?;
-    rows.push(row(
-        &format!("{flows} one-datagram proxy sources before the run, RTT 0.2 s, medians of 3"),
-        base,
-        attacked,
-        sent,
-        detail,
-    ));
-    let (base, attacked, sent, detail) = median_of(3, || flood_attack(per_ms))?;
-    rows.push(row(
-        &format!(
-            "one source at up to {per_ms},000 datagrams/s through the proxy, RTT 0.2 s, medians of 3"
-        ),
-        base,
-        attacked,
-        sent,
-        detail,
-    ));
-    Ok(rows)
+    ))
 }
 
 /// One pair: the plant without and with an attack; what the attack sent; its drops.

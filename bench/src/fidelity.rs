@@ -8,6 +8,7 @@
 //! the same ping-pong through `netem-proxy --rtt const:0` (the proxy's own share of the
 //! added latency), interleaved with the raw one.
 
+use crate::proxy_record;
 use crate::util::{self, quantile, us, Row};
 use anyhow::{bail, Context};
 use common::rtt::{RttModel, RttSpec};
@@ -83,6 +84,38 @@ pub fn run(plants: usize, secs: f64, period: f64) -> anyhow::Result<Vec<Row>> {
 }
 
 pub fn run_one(plants: usize, secs: f64, period: f64, mcap: bool) -> anyhow::Result<Vec<Row>> {
+    let tag = if mcap { " [controller --mcap]" } else { "" };
+    let (fleet, flows) = fleet_loop(plants, secs, period, mcap)?;
+    let m = match_plants(&fleet, &flows, plants)?;
+    let model = RttModel::new(&RttSpec::BuiltinIspace, None, 0, 0.0)?;
+    let hist = model.histogram().context("histogram")?;
+    let d_obs = ks(&m.all_rtts, |x| hist.cdf(x));
+    let injected: Vec<f64> = flows.values().flatten().copied().collect();
+    let d_inj = ks(&injected, |x| hist.cdf(x));
+    let (pp, via, paced) = ping_pong(2000)?;
+    let to_send = fleet["sample_to_send_p50_s"].as_f64().unwrap_or(f64::NAN);
+    let mut rows = vec![Row::new(
+        &format!("{}{tag}", "2. fidelity: KS(plant-observed RTT, histogram)"),
+        "<= 0.03",
+        format!("{d_obs:.4} over {} loops", m.all_rtts.len()),
+        format!("KS of the injected delays: {d_inj:.4}"),
+    )
+    .pass(d_obs <= 0.03 && m.all_rtts.len() >= 2000)];
+    rows.extend(added_rows(&m, plants, tag, to_send, &pp, &paced));
+    if !mcap {
+        rows.push(proxy_row(&pp, &via));
+    }
+    Ok(rows)
+}
+
+/// The fleet's loop through the proxy to the controller (recording with `mcap`): the
+/// fleet's summary and the proxy's uplink delays per flow, in order.
+fn fleet_loop(
+    plants: usize,
+    secs: f64,
+    period: f64,
+    mcap: bool,
+) -> anyhow::Result<(serde_json::Value, BTreeMap<u64, Vec<f64>>)> {
     let dir = util::scratch(if mcap {
         "fidelity-recording"
     } else {
@@ -93,20 +126,9 @@ pub fn run_one(plants: usize, secs: f64, period: f64, mcap: bool) -> anyhow::Res
     if mcap {
         c.arg("--mcap").arg(dir.join("controller.mcap"));
     }
-    let tag = if mcap { " [controller --mcap]" } else { "" };
     let mut ctrl = util::spawn_server(c)?;
     let record = dir.join("record.csv");
-    let mut c = Command::new(util::proxy_bin());
-    c.args([
-        "--listen",
-        "127.0.0.1:0",
-        "--upstream",
-        &ctrl.addr.to_string(),
-    ])
-    .args(["--rtt", "builtin:ispace", "--seed", "11"])
-    .arg("--record")
-    .arg(&record);
-    let mut proxy = util::spawn_server(c)?;
+    let mut proxy = util::spawn_server(proxy_record::ispace_proxy(ctrl.addr, 11, &record))?;
     let summary = dir.join("fleet.json");
     let st = Command::new(util::bin("plant"))
         .args([
@@ -141,14 +163,28 @@ pub fn run_one(plants: usize, secs: f64, period: f64, mcap: bool) -> anyhow::Res
     util::terminate(&mut proxy.child)?;
     util::terminate(&mut ctrl.child)?;
     let fleet = util::read_json(&summary)?;
-    // Per-flow uplink delays in order.
     let mut flows: BTreeMap<u64, Vec<f64>> = BTreeMap::new();
-    for l in std::fs::read_to_string(&record)?.lines().skip(1) {
-        let f: Vec<&str> = l.split(',').collect();
-        if f.len() >= 4 && f[1] == "up" {
-            flows.entry(f[2].parse()?).or_default().push(f[3].parse()?);
-        }
+    for r in proxy_record::lines(&std::fs::read_to_string(&record)?, "up")? {
+        flows.entry(r.flow).or_default().push(r.delay_s);
     }
+    Ok((fleet, flows))
+}
+
+/// The plants' RTTs, the latency the runtime added to those matched with a proxy flow,
+/// and how many plants were not matched.
+struct Matched {
+    all_rtts: Vec<f64>,
+    added: Vec<f64>,
+    unmatched: usize,
+}
+
+/// Each plant of the fleet's summary matched with the proxy flow whose delays its RTTs
+/// follow.
+fn match_plants(
+    fleet: &serde_json::Value,
+    flows: &BTreeMap<u64, Vec<f64>>,
+    plants: usize,
+) -> anyhow::Result<Matched> {
     let mut all_rtts = Vec::new();
     let mut added = Vec::new();
     let mut unmatched = 0usize;
@@ -187,36 +223,39 @@ pub fn run_one(plants: usize, secs: f64, period: f64, mcap: bool) -> anyhow::Res
     // A plant missing from the fleet's summary counts as unmatched.
     let plants_seen = fleet["per_plant"].as_array().map_or(0, |a| a.len());
     unmatched += plants.saturating_sub(plants_seen);
+    Ok(Matched {
+        all_rtts,
+        added,
+        unmatched,
+    })
+}
+
+/// The runtime-added latency rows (p50, p99) against the raw ping-pong `pp` and the same
+/// paced like the loop.
+fn added_rows(
+    m: &Matched,
+    plants: usize,
+    tag: &str,
+    to_send: f64,
+    pp: &[f64],
+    paced: &[f64],
+) -> [Row; 2] {
+    let (added, unmatched) = (&m.added, m.unmatched);
     let all_matched = unmatched == 0;
     let matched_text = format!(
         "{unmatched} of {plants} plants unmatched (a plant is matched when the median \
          of its first RTTs' differences to a proxy flow's delays is under 2 ms)"
     );
-    let model = RttModel::new(&RttSpec::BuiltinIspace, None, 0, 0.0)?;
-    let hist = model.histogram().context("histogram")?;
-    let d_obs = ks(&all_rtts, |x| hist.cdf(x));
-    let injected: Vec<f64> = flows.values().flatten().copied().collect();
-    let d_inj = ks(&injected, |x| hist.cdf(x));
-    let (pp, via, paced) = ping_pong(2000)?;
-    let (q50, q99) = (quantile(&paced, 0.5), quantile(&paced, 0.99));
-    let (a50, a99) = (quantile(&added, 0.5), quantile(&added, 0.99));
+    let (q50, q99) = (quantile(paced, 0.5), quantile(paced, 0.99));
+    let (a50, a99) = (quantile(added, 0.5), quantile(added, 0.99));
     let spread = format!(
         "p25 {}, p75 {}, p90 {}",
-        us(quantile(&added, 0.25)),
-        us(quantile(&added, 0.75)),
-        us(quantile(&added, 0.9))
+        us(quantile(added, 0.25)),
+        us(quantile(added, 0.75)),
+        us(quantile(added, 0.9))
     );
-    let to_send = fleet["sample_to_send_p50_s"].as_f64().unwrap_or(f64::NAN);
-    let (p50, p99) = (quantile(&pp, 0.5), quantile(&pp, 0.99));
-    let (v50, v99) = (quantile(&via, 0.5), quantile(&via, 0.99));
-    let mut rows = vec![
-        Row::new(
-            &format!("{}{tag}", "2. fidelity: KS(plant-observed RTT, histogram)"),
-            "<= 0.03",
-            format!("{d_obs:.4} over {} loops", all_rtts.len()),
-            format!("KS of the injected delays: {d_inj:.4}"),
-        )
-        .pass(d_obs <= 0.03 && all_rtts.len() >= 2000),
+    let (p50, p99) = (quantile(pp, 0.5), quantile(pp, 0.99));
+    [
         Row::new(
             &format!("{}{tag}", "2. runtime-added latency p50 (RTT - injected)"),
             "<= 50 us, every plant matched",
@@ -249,25 +288,26 @@ pub fn run_one(plants: usize, secs: f64, period: f64, mcap: bool) -> anyhow::Res
         )
         .ratio(a99 / p99)
         .pass(a99 <= 300e-6 && all_matched),
-    ];
-    if mcap {
-        return Ok(rows);
-    }
-    rows.push(
-        Row::new(
-            "2. of which the proxy: ping-pong through netem-proxy --rtt const:0, minus raw",
-            "p50 <= 50 us, p99 <= 300 us",
-            format!(
-                "p50 {} / p99 {} added (through the proxy: {} / {})",
-                us(v50 - p50),
-                us(v99 - p99),
-                us(v50),
-                us(v99)
-            ),
-            format!("raw UDP ping-pong: {} / {}", us(p50), us(p99)),
-        )
-        .ratio(v50 / p50)
-        .pass(v50 - p50 <= 50e-6 && v99 - p99 <= 300e-6),
-    );
-    Ok(rows)
+    ]
+}
+
+/// The proxy's own share: the ping-pong through `netem-proxy --rtt const:0` (`via`)
+/// against the raw one (`pp`).
+fn proxy_row(pp: &[f64], via: &[f64]) -> Row {
+    let (p50, p99) = (quantile(pp, 0.5), quantile(pp, 0.99));
+    let (v50, v99) = (quantile(via, 0.5), quantile(via, 0.99));
+    Row::new(
+        "2. of which the proxy: ping-pong through netem-proxy --rtt const:0, minus raw",
+        "p50 <= 50 us, p99 <= 300 us",
+        format!(
+            "p50 {} / p99 {} added (through the proxy: {} / {})",
+            us(v50 - p50),
+            us(v99 - p99),
+            us(v50),
+            us(v99)
+        ),
+        format!("raw UDP ping-pong: {} / {}", us(p50), us(p99)),
+    )
+    .ratio(v50 / p50)
+    .pass(v50 - p50 <= 50e-6 && v99 - p99 <= 300e-6)
 }

@@ -6,6 +6,7 @@
 //! §18, "Fuzzing").
 
 use crate::util::{self, Row};
+use std::path::Path;
 use std::process::{Command, Stdio};
 
 const KEY: &str = "bench fuzz key: 0123456789abcdef0123456789abcdef\n";
@@ -57,13 +58,15 @@ fn row(v: &serde_json::Value) -> Row {
 
 pub fn run(n: u64) -> anyhow::Result<Vec<Row>> {
     let dir = util::scratch("fuzz")?;
-    let key = dir.join("k.key");
-    std::fs::write(&key, KEY)?;
-    std::fs::set_permissions(&key, std::os::unix::fs::PermissionsExt::from_mode(0o600))?;
-    let k = key.display().to_string();
     let n = n.to_string();
-    let mut rows = Vec::new();
+    Ok(vec![
+        row(&against_controller(&dir, &n)?),
+        row(&against_plant(&dir, &n)?),
+    ])
+}
 
+/// `n` mutants against an unkeyed stop-and-wait controller process: the fuzzer's JSON.
+fn against_controller(dir: &Path, n: &str) -> anyhow::Result<serde_json::Value> {
     let report = dir.join("controller.json");
     let mut cmd = Command::new(util::controller_bin());
     cmd.args(["--listen", "127.0.0.1:0", "--path", "turn90"])
@@ -78,7 +81,7 @@ pub fn run(n: u64) -> anyhow::Result<Vec<Row>> {
         "--path",
         "turn90",
         "--datagrams",
-        &n,
+        n,
         "--pid",
         &pid,
         "--report",
@@ -86,8 +89,15 @@ pub fn run(n: u64) -> anyhow::Result<Vec<Row>> {
     ]);
     let _ = server.child.kill();
     let _ = server.child.wait();
-    rows.push(row(&v?));
+    v
+}
 
+/// `n` mutants against a keyed periodic plant process: the fuzzer's JSON.
+fn against_plant(dir: &Path, n: &str) -> anyhow::Result<serde_json::Value> {
+    let key = dir.join("k.key");
+    std::fs::write(&key, KEY)?;
+    std::fs::set_permissions(&key, std::os::unix::fs::PermissionsExt::from_mode(0o600))?;
+    let k = key.display().to_string();
     let summary = dir.join("plant.json");
     let s = summary.display().to_string();
     let at = std::net::UdpSocket::bind("127.0.0.1:0")?
@@ -124,7 +134,7 @@ pub fn run(n: u64) -> anyhow::Result<Vec<Row>> {
                 "--listen",
                 &at,
                 "--datagrams",
-                &n,
+                n,
                 "--burst",
                 PLANT_BURST,
             ][..],
@@ -135,6 +145,5 @@ pub fn run(n: u64) -> anyhow::Result<Vec<Row>> {
     );
     let _ = plant.kill();
     let _ = plant.wait();
-    rows.push(row(&v?));
-    Ok(rows)
+    v
 }

@@ -15,6 +15,7 @@
 //! Baselines in the same run: the KS distance between two independent draws of the law of
 //! the same size (what sampling alone gives), and one loopback hop without the proxy.
 
+use crate::proxy_record;
 use crate::release::set_rcvbuf;
 use crate::util::{self, quantile, us, Row};
 use anyhow::{bail, Context};
@@ -204,18 +205,6 @@ fn drive(
     Ok((sent, back))
 }
 
-/// The proxy's `--record` lines of `dir`: `(t_s, delay_s)`, in order.
-fn record_lines(text: &str, dir: &str) -> anyhow::Result<Vec<(f64, f64)>> {
-    let mut v = Vec::new();
-    for l in text.lines().skip(1) {
-        let f: Vec<&str> = l.split(',').collect();
-        if f.len() >= 4 && f[1] == dir {
-            v.push((f[0].parse()?, f[3].parse()?));
-        }
-    }
-    Ok(v)
-}
-
 /// Two-sample Kolmogorov-Smirnov distance.
 fn ks2(a: &[f64], b: &[f64]) -> f64 {
     let sorted = |v: &[f64]| {
@@ -252,31 +241,79 @@ pub fn run(datagrams: usize, rate: f64) -> anyhow::Result<Vec<Row>> {
     let echo = start_echo(n)?;
     let record = dir.join("record.csv");
     let report = dir.join("proxy.json");
-    let mut c = Command::new(util::proxy_bin());
-    c.args([
-        "--listen",
-        "127.0.0.1:0",
-        "--upstream",
-        &echo.addr.to_string(),
-    ])
-    .args(["--rtt", "builtin:ispace", "--seed", "7"])
-    .args(["--split", &format!("fraction:{SPLIT}")])
-    .args(["--queue", &queue_for(rate).to_string()])
-    // The bench's one sender is one source far beyond a plant's rate: the per-source
-    // limit is set to the whole offered rate (a second's worth at once), so the law is
-    // the only thing that delays or drops.
-    .args(["--max-rate-per-source", &format!("{rate:.0}")])
-    .arg("--record")
-    .arg(&record)
-    .arg("--report-json")
-    .arg(&report);
+    let mut c = proxy_record::ispace_proxy(echo.addr, 7, &record);
+    c.args(["--split", &format!("fraction:{SPLIT}")])
+        .args(["--queue", &queue_for(rate).to_string()])
+        // The bench's one sender is one source far beyond a plant's rate: the per-source
+        // limit is set to the whole offered rate (a second's worth at once), so the law is
+        // the only thing that delays or drops.
+        .args(["--max-rate-per-source", &format!("{rate:.0}")])
+        .arg("--report-json")
+        .arg(&report);
     let mut proxy = util::spawn_server(c)?;
     let sock = UdpSocket::bind("127.0.0.1:0")?;
     let (sent, back) = drive(sock, proxy.addr, n, rate / 2.0)?;
     let echoed = collect(echo)?;
     util::terminate(&mut proxy.child)?;
     let text = std::fs::read_to_string(&record)?;
-    let (up_lines, down_lines) = (record_lines(&text, "up")?, record_lines(&text, "down")?);
+    let (up, down) = measure(&text, &sent, &back, &echoed, n)?;
+    let rep = util::read_json(&report)?;
+    let forwarded = |d: &str| rep[d]["forwarded"].as_u64().unwrap_or(0);
+    let drops = format!(
+        "up {} / down {}; forwarded {} / {}",
+        rep["up"]["dropped"],
+        rep["down"]["dropped"],
+        forwarded("up"),
+        forwarded("down")
+    );
+    if up.lines == 0 {
+        bail!("the proxy recorded no uplink datagram");
+    }
+    // Baselines: two independent draws of the law, and one hop without the proxy.
+    let law = law_draws(n, 11)?;
+    let law_again = law_draws(n, 12)?;
+    let base = Baselines {
+        ks_floor: ks2(&law, &law_again),
+        law,
+        hop: hop(rate / 2.0, n.min(50_000))?,
+    };
+    let mut rows = Vec::new();
+    for (name, d) in [("up", &up), ("down", &down)] {
+        rows.extend(direction_rows(name, d, &base, rate, n, &drops));
+    }
+    Ok(rows)
+}
+
+/// One direction's figures: the one-way delays and release errors (s), the datagrams
+/// offered to it and lost, and the proxy's record lines of it.
+struct Direction {
+    delays: Vec<f64>,
+    err: Vec<f64>,
+    offered: usize,
+    lost: usize,
+    lines: usize,
+}
+
+/// What a direction is judged against: draws of the law, the KS distance of two such
+/// draws, and one loopback hop's one-way times (s).
+struct Baselines {
+    law: Vec<f64>,
+    ks_floor: f64,
+    hop: Vec<f64>,
+}
+
+/// Both directions from the proxy's trace `text`, the send instants `sent` of the `n`
+/// datagrams, what came `back` by seq and what the echo took in and sent.
+fn measure(
+    text: &str,
+    sent: &[i128],
+    back: &[Option<i128>],
+    echoed: &[Echoed],
+    n: usize,
+) -> anyhow::Result<(Direction, Direction)> {
+    let at = |r: &proxy_record::Recorded| (r.t_s, r.delay_s);
+    let up_lines: Vec<(f64, f64)> = proxy_record::lines(text, "up")?.iter().map(at).collect();
+    let down_lines: Vec<(f64, f64)> = proxy_record::lines(text, "down")?.iter().map(at).collect();
     // Per direction: one-way delays and release errors (s).
     let mut up_delay = Vec::with_capacity(n);
     let mut down_delay = Vec::with_capacity(n);
@@ -285,7 +322,7 @@ pub fn run(datagrams: usize, rate: f64) -> anyhow::Result<Vec<Row>> {
     // The proxy records the datagrams it took in, in the order it took them in; the
     // k-th `up` line is the k-th datagram sent only if it took in every one. Paired by
     // [`pair`], or not at all: then the release error is not measured.
-    let at_echo = by_seq(&echoed, n);
+    let at_echo = by_seq(echoed, n);
     let up_pairs = pair(&up_lines, (0..n).map(|k| at_echo[k].is_some()));
     let epoch = up_pairs.as_ref().and_then(|p| {
         p.iter()
@@ -319,82 +356,82 @@ pub fn run(datagrams: usize, rate: f64) -> anyhow::Result<Vec<Row>> {
             }
         }
     }
-    let lost_up = n - up_delay.len();
-    let lost_down = echoed.len() - down_delay.len();
-    let rep = util::read_json(&report)?;
-    let forwarded = |d: &str| rep[d]["forwarded"].as_u64().unwrap_or(0);
-    let drops = format!(
-        "up {} / down {}; forwarded {} / {}",
-        rep["up"]["dropped"],
-        rep["down"]["dropped"],
-        forwarded("up"),
-        forwarded("down")
-    );
-    if up_lines.is_empty() {
-        bail!("the proxy recorded no uplink datagram");
-    }
-    // Baselines: two independent draws of the law, and one hop without the proxy.
-    let law = law_draws(n, 11)?;
-    let law_again = law_draws(n, 12)?;
-    let ks_floor = ks2(&law, &law_again);
-    let hop = hop(rate / 2.0, n.min(50_000))?;
-    let offered = rate;
-    let mut rows = Vec::new();
-    for (name, delays, err, lost, lines) in [
-        ("up", &up_delay, &up_err, lost_up, up_lines.len()),
-        ("down", &down_delay, &down_err, lost_down, down_lines.len()),
-    ] {
-        let ks = ks2(delays, &law);
-        let (p50, p99) = (quantile(err, 0.5), quantile(err, 0.99));
-        let measured = if err.is_empty() {
+    let up = Direction {
+        lost: n - up_delay.len(),
+        delays: up_delay,
+        err: up_err,
+        offered: n,
+        lines: up_lines.len(),
+    };
+    let down = Direction {
+        lost: echoed.len() - down_delay.len(),
+        delays: down_delay,
+        err: down_err,
+        offered: echoed.len(),
+        lines: down_lines.len(),
+    };
+    Ok((up, down))
+}
+
+/// The two rows of direction `name`: the KS distance to the law, and the release error.
+fn direction_rows(
+    name: &str,
+    d: &Direction,
+    base: &Baselines,
+    offered: f64,
+    n: usize,
+    drops: &str,
+) -> [Row; 2] {
+    let (delays, err, lost, lines) = (&d.delays, &d.err, d.lost, d.lines);
+    let ks_floor = base.ks_floor;
+    let hop = &base.hop;
+    let ks = ks2(delays, &base.law);
+    let (p50, p99) = (quantile(err, 0.5), quantile(err, 0.99));
+    let measured = if err.is_empty() {
+        format!(
+            "- (not measured: {lines} record lines pair neither with the datagrams \
+             sent nor with those that arrived)"
+        )
+    } else {
+        format!(
+            "{} (p50 {}, max {})",
+            us(p99),
+            us(p50),
+            us(err.iter().copied().fold(f64::NAN, f64::max))
+        )
+    };
+    [
+        Row::new(
+            &format!(
+                "proxy law at {:.0} datagrams/s ({} each way), {name}: KS(one-way \
+                 delays, the law's half-RTT)",
+                offered, n
+            ),
+            "<= 0.01",
             format!(
-                "- (not measured: {lines} record lines pair neither with the datagrams \
-                 sent nor with those that arrived)"
-            )
-        } else {
+                "{ks:.4} over {} datagrams ({lines} recorded by the proxy)",
+                delays.len()
+            ),
+            format!("two draws of the law, {n} each: {ks_floor:.4}"),
+        )
+        .ratio(ks / ks_floor)
+        .pass(ks <= 0.01 && lost == 0),
+        Row::new(
+            &format!("proxy law at {offered:.0} datagrams/s, {name}: release error p99 (independent receiver)"),
+            "<= 100 us, no loss",
             format!(
-                "{} (p50 {}, max {})",
-                us(p99),
-                us(p50),
-                us(err.iter().copied().fold(f64::NAN, f64::max))
-            )
-        };
-        rows.push(
-            Row::new(
-                &format!(
-                    "proxy law at {:.0} datagrams/s ({} each way), {name}: KS(one-way \
-                     delays, the law's half-RTT)",
-                    offered, n
-                ),
-                "<= 0.01",
-                format!(
-                    "{ks:.4} over {} datagrams ({lines} recorded by the proxy)",
-                    delays.len()
-                ),
-                format!("two draws of the law, {n} each: {ks_floor:.4}"),
-            )
-            .ratio(ks / ks_floor)
-            .pass(ks <= 0.01 && lost == 0),
-        );
-        rows.push(
-            Row::new(
-                &format!("proxy law at {offered:.0} datagrams/s, {name}: release error p99 (independent receiver)"),
-                "<= 100 us, no loss",
-                format!(
-                    "{measured}, {lost} lost of {}, proxy drops {drops}",
-                    if name == "up" { n } else { echoed.len() }
-                ),
-                format!(
-                    "one loopback hop alone: p50 {} / p99 {}",
-                    us(quantile(&hop, 0.5)),
-                    us(quantile(&hop, 0.99))
-                ),
-            )
-            .ratio(p99 / quantile(&hop, 0.99))
-            .pass(!err.is_empty() && p99 <= 100e-6 && lost == 0),
-        );
-    }
-    Ok(rows)
+                "{measured}, {lost} lost of {}, proxy drops {drops}",
+                d.offered
+            ),
+            format!(
+                "one loopback hop alone: p50 {} / p99 {}",
+                us(quantile(hop, 0.5)),
+                us(quantile(hop, 0.99))
+            ),
+        )
+        .ratio(p99 / quantile(hop, 0.99))
+        .pass(!err.is_empty() && p99 <= 100e-6 && lost == 0),
+    ]
 }
 
 /// The echo's arrival and send instants by seq (`None`: it never came).

@@ -18,6 +18,7 @@ mod gaps;
 mod law;
 mod loadgen;
 mod plant_rt;
+mod proxy_record;
 mod recording;
 mod release;
 mod ros2;
@@ -211,132 +212,136 @@ fn section(name: &str, r: anyhow::Result<Vec<Row>>, rows: &mut Vec<Row>) {
 }
 
 fn real_main(cli: Cli) -> anyhow::Result<()> {
-    let mut rows = Vec::new();
-    match cli.cmd {
+    let rows = match cli.cmd {
         Cmd::Receiver { count } => return release::receiver(count),
         Cmd::Echo { spin } => return gaps::echo(spin),
         Cmd::LawEcho { count } => return law::echo(count),
-        Cmd::All { no_python } => {
-            util::ensure_built()?;
-            let t = std::time::Instant::now();
-            rows.extend(floor::run(3.0));
-            section("release", release::run(10_000, 1000.0), &mut rows);
-            section(
-                "fidelity",
-                fidelity::run(40, 14.0, FIDELITY_PERIOD),
-                &mut rows,
-            );
-            section("gaps", gaps::run(3.0), &mut rows);
-            section("plant-rt", plant_rt::run(5.0), &mut rows);
-            section("sim", sim::run(20, !no_python), &mut rows);
-            section("fleet", fleet::run(&[250, 500, 1000, 1500], 5.0), &mut rows);
-            section("loadgen", loadgen::run(&[1000, 2000, 4000], 4.0), &mut rows);
-            section("throughput", throughput::run(3.0, 300_000.0), &mut rows);
-            section("law", law::run(1_000_000, 100_000.0), &mut rows);
-            section("rtt-cost", rtt_cost::run(3000), &mut rows);
-            section("decision", decision::run(1000, 20, 3), &mut rows);
-            section("attack", attack::run(10_000), &mut rows);
-            section(
-                "attack, unkeyed",
-                attack_unkeyed::run(10_000, 1024, 33),
-                &mut rows,
-            );
-            section("fuzz", fuzz::run(1_000_000), &mut rows);
-            section("ros2", ros2::run(8.0), &mut rows);
-            section(
-                "recording",
-                recording::run(1000, 5.0, 0.1, 1_000_000),
-                &mut rows,
-            );
-            rows.extend(floor::run(3.0));
-            eprintln!("bench: all in {:.0} s", t.elapsed().as_secs_f64());
-        }
-        Cmd::Smoke => {
-            util::ensure_built()?;
-            rows.extend(floor::run(0.1));
-            rows.extend(release::run(50, 500.0)?);
-            rows.extend(fidelity::run(2, 1.0, 0.001)?);
-            rows.extend(gaps::run(0.01)?);
-            rows.extend(plant_rt::run(0.3)?);
-            rows.extend(sim::run(1, false)?);
-            rows.extend(fleet::run(&[3], 0.5)?);
-            rows.extend(loadgen::run(&[3], 0.3)?);
-            rows.extend(throughput::run(0.2, 300_000.0)?);
-            rows.extend(law::run(2000, 20_000.0)?);
-            rows.extend(rtt_cost::run(20)?);
-            rows.extend(decision::run(3, 3, 1)?);
-            rows.extend(attack::run(50)?);
-            rows.extend(fuzz::run(2_000)?);
-            rows.extend(ros2::run(1.0)?);
-            rows.extend(recording::run(3, 0.5, 0.1, 1000)?);
-        }
-        Cmd::Floor { secs } => rows.extend(floor::run(secs)),
-        Cmd::Gaps { budget } => rows.extend(gaps::run(budget)?),
-        Cmd::Release { n, rate } => {
-            util::ensure_built()?;
-            rows.extend(release::run(n, rate)?)
-        }
+        Cmd::All { no_python } => all(no_python)?,
+        Cmd::Smoke => smoke()?,
+        cmd => one(cmd)?,
+    };
+    util::print_table(&rows);
+    Ok(())
+}
+
+/// `bench all`: every benchmark at full size, a failed one as an error row.
+fn all(no_python: bool) -> anyhow::Result<Vec<Row>> {
+    let mut rows = Vec::new();
+    util::ensure_built()?;
+    let t = std::time::Instant::now();
+    rows.extend(floor::run(3.0));
+    section("release", release::run(10_000, 1000.0), &mut rows);
+    section(
+        "fidelity",
+        fidelity::run(40, 14.0, FIDELITY_PERIOD),
+        &mut rows,
+    );
+    section("gaps", gaps::run(3.0), &mut rows);
+    section("plant-rt", plant_rt::run(5.0), &mut rows);
+    section("sim", sim::run(20, !no_python), &mut rows);
+    section("fleet", fleet::run(&[250, 500, 1000, 1500], 5.0), &mut rows);
+    section("loadgen", loadgen::run(&[1000, 2000, 4000], 4.0), &mut rows);
+    section("throughput", throughput::run(3.0, 300_000.0), &mut rows);
+    section("law", law::run(1_000_000, 100_000.0), &mut rows);
+    section("rtt-cost", rtt_cost::run(3000), &mut rows);
+    section("decision", decision::run(1000, 20, 3), &mut rows);
+    section("attack", attack::run(10_000), &mut rows);
+    section(
+        "attack, unkeyed",
+        attack_unkeyed::run(10_000, 1024, 33),
+        &mut rows,
+    );
+    section("fuzz", fuzz::run(1_000_000), &mut rows);
+    section("ros2", ros2::run(8.0), &mut rows);
+    section(
+        "recording",
+        recording::run(1000, 5.0, 0.1, 1_000_000),
+        &mut rows,
+    );
+    rows.extend(floor::run(3.0));
+    eprintln!("bench: all in {:.0} s", t.elapsed().as_secs_f64());
+    Ok(rows)
+}
+
+/// `bench smoke`: every benchmark at tiny sizes; the first error stops it.
+fn smoke() -> anyhow::Result<Vec<Row>> {
+    let mut rows = Vec::new();
+    util::ensure_built()?;
+    rows.extend(floor::run(0.1));
+    rows.extend(release::run(50, 500.0)?);
+    rows.extend(fidelity::run(2, 1.0, 0.001)?);
+    rows.extend(gaps::run(0.01)?);
+    rows.extend(plant_rt::run(0.3)?);
+    rows.extend(sim::run(1, false)?);
+    rows.extend(fleet::run(&[3], 0.5)?);
+    rows.extend(loadgen::run(&[3], 0.3)?);
+    rows.extend(throughput::run(0.2, 300_000.0)?);
+    rows.extend(law::run(2000, 20_000.0)?);
+    rows.extend(rtt_cost::run(20)?);
+    rows.extend(decision::run(3, 3, 1)?);
+    rows.extend(attack::run(50)?);
+    rows.extend(fuzz::run(2_000)?);
+    rows.extend(ros2::run(1.0)?);
+    rows.extend(recording::run(3, 0.5, 0.1, 1000)?);
+    Ok(rows)
+}
+
+/// One benchmark's subcommand; those that run the real binaries build them first.
+fn one(cmd: Cmd) -> anyhow::Result<Vec<Row>> {
+    let in_process = matches!(
+        cmd,
+        Cmd::Floor { .. }
+            | Cmd::Gaps { .. }
+            | Cmd::Sim { .. }
+            | Cmd::RttCost { .. }
+            | Cmd::Decision { .. }
+    );
+    if !in_process {
+        util::ensure_built()?;
+    }
+    Ok(match cmd {
+        Cmd::Floor { secs } => floor::run(secs),
+        Cmd::Gaps { budget } => gaps::run(budget)?,
+        Cmd::Release { n, rate } => release::run(n, rate)?,
         Cmd::Fidelity {
             plants,
             secs,
             period,
-        } => {
-            util::ensure_built()?;
-            rows.extend(fidelity::run(plants, secs, period)?)
-        }
-        Cmd::PlantRt { secs } => {
-            util::ensure_built()?;
-            rows.extend(plant_rt::run(secs)?)
-        }
-        Cmd::Sim { repeats, no_python } => rows.extend(sim::run(repeats, !no_python)?),
-        Cmd::Fleet { sizes, secs } => {
-            util::ensure_built()?;
-            rows.extend(fleet::run(&sizes, secs)?)
-        }
-        Cmd::Loadgen { sizes, secs } => {
-            util::ensure_built()?;
-            rows.extend(loadgen::run(&sizes, secs)?)
-        }
-        Cmd::Ros2 { secs } => {
-            util::ensure_built()?;
-            rows.extend(ros2::run(secs)?)
-        }
-        Cmd::RttCost { samples } => rows.extend(rtt_cost::run(samples)?),
+        } => fidelity::run(plants, secs, period)?,
+        Cmd::PlantRt { secs } => plant_rt::run(secs)?,
+        Cmd::Sim { repeats, no_python } => sim::run(repeats, !no_python)?,
+        Cmd::Fleet { sizes, secs } => fleet::run(&sizes, secs)?,
+        Cmd::Loadgen { sizes, secs } => loadgen::run(&sizes, secs)?,
+        Cmd::Ros2 { secs } => ros2::run(secs)?,
+        Cmd::RttCost { samples } => rtt_cost::run(samples)?,
         Cmd::Decision {
             sessions,
             rounds,
             repeats,
-        } => rows.extend(decision::run(sessions, rounds, repeats)?),
+        } => decision::run(sessions, rounds, repeats)?,
         Cmd::Attack { addresses } => {
-            util::ensure_built()?;
-            rows.extend(attack::run(addresses)?);
+            let mut rows = attack::run(addresses)?;
             // The unkeyed attacks at full size (docs/RELIABILITY.md, "Under attack").
-            rows.extend(attack_unkeyed::run(10_000, 1024, 33)?)
+            rows.extend(attack_unkeyed::run(10_000, 1024, 33)?);
+            rows
         }
-        Cmd::Law { datagrams, rate } => {
-            util::ensure_built()?;
-            rows.extend(law::run(datagrams, rate)?)
-        }
-        Cmd::Fuzz { datagrams } => {
-            util::ensure_built()?;
-            rows.extend(fuzz::run(datagrams)?)
-        }
-        Cmd::Throughput { secs, rate } => {
-            util::ensure_built()?;
-            rows.extend(throughput::run(secs, rate)?)
-        }
+        Cmd::Law { datagrams, rate } => law::run(datagrams, rate)?,
+        Cmd::Fuzz { datagrams } => fuzz::run(datagrams)?,
+        Cmd::Throughput { secs, rate } => throughput::run(secs, rate)?,
         Cmd::Recording {
             plants,
             secs,
             period,
             messages,
-        } => {
-            util::ensure_built()?;
-            rows.extend(recording::run(plants, secs, period, messages)?)
+        } => recording::run(plants, secs, period, messages)?,
+        Cmd::Receiver { .. }
+        | Cmd::LawEcho { .. }
+        | Cmd::Echo { .. }
+        | Cmd::All { .. }
+        | Cmd::Smoke => {
+            unreachable!("dispatched by real_main")
         }
-    }
-    util::print_table(&rows);
-    Ok(())
+    })
 }
 
 #[cfg(test)]

@@ -8,12 +8,14 @@
 //! report over-states the true one by at most the quickest inbound hop (a few us).
 //! Baseline: the same delays applied by a tokio `sleep_until` per datagram, in this process.
 
+use crate::proxy_record;
 use crate::util::{self, quantile, us, Row};
 use anyhow::{bail, Context};
 use common::rtt::{RttModel, RttSpec};
 use std::io::{BufRead, Write};
 use std::net::{SocketAddr, UdpSocket};
 use std::os::fd::AsRawFd;
+use std::path::Path;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
@@ -106,73 +108,18 @@ fn send_paced(to: SocketAddr, n: usize, rate: f64) -> anyhow::Result<Vec<i128>> 
 /// Errors (s) of the real proxy and of the tokio baseline, and the proxy's own report.
 pub fn run(n: usize, rate: f64) -> anyhow::Result<Vec<Row>> {
     let dir = util::scratch("release")?;
-    // --- the real proxy
-    let recv = start_receiver(n)?;
-    let record = dir.join("record.csv");
-    let report = dir.join("proxy.json");
-    let mut c = Command::new(util::proxy_bin());
-    c.args([
-        "--listen",
-        "127.0.0.1:0",
-        "--upstream",
-        &recv.addr.to_string(),
-    ])
-    .args(["--rtt", "builtin:ispace", "--seed", "7"])
-    .arg("--record")
-    .arg(&record)
-    .arg("--report-json")
-    .arg(&report);
-    let mut proxy = util::spawn_server(c)?;
-    let sent = send_paced(proxy.addr, n, rate)?;
-    let arrivals = collect(recv)?;
-    util::terminate(&mut proxy.child)?;
-    let text = std::fs::read_to_string(&record)?;
-    let mut sched = Vec::with_capacity(n);
-    for l in text.lines().skip(1) {
-        let f: Vec<&str> = l.split(',').collect();
-        if f.len() >= 4 && f[1] == "up" {
-            sched.push((f[0].parse::<f64>()?, f[3].parse::<f64>()?));
-        }
-    }
-    if sched.len() != n {
-        bail!("proxy recorded {} of {n} datagrams", sched.len());
-    }
-    let epoch = (0..n)
-        .map(|k| sent[k] - (sched[k].0 * 1e9).round() as i128)
-        .max()
-        .unwrap_or(0);
-    let mut err = Vec::with_capacity(n);
-    for (k, (t, d)) in sched.iter().enumerate() {
-        if let Some(Some(a)) = arrivals.get(k) {
-            let s = epoch + ((t + d) * 1e9).round() as i128;
-            err.push((a - s) as f64 * 1e-9);
-        }
-    }
-    let lost = n - err.len();
-    let rep = util::read_json(&report)?;
-    let self_p50 = rep["release_error_up_s"]["p50"]
-        .as_f64()
-        .unwrap_or(f64::NAN);
-    let self_p99 = rep["release_error_up_s"]["p99"]
-        .as_f64()
-        .unwrap_or(f64::NAN);
-    let rt = rep["realtime"].as_bool().unwrap_or(false);
+    let proxy = through_proxy(&dir, n, rate)?;
     // --- the tokio baseline
     let base = tokio_baseline(n, rate)?;
     // --- the floor: one loopback hop, send call to the receiver's kernel stamp
-    let m = n.min(2000);
-    let r = start_receiver(m)?;
-    let to = r.addr;
-    let sent_direct = send_paced(to, m, rate)?;
-    let arr = collect(r)?;
-    let hop: Vec<f64> = (0..m)
-        .filter_map(|k| {
-            arr.get(k)
-                .copied()
-                .flatten()
-                .map(|a| (a - sent_direct[k]) as f64 * 1e-9)
-        })
-        .collect();
+    let hop = hop(n.min(2000), rate)?;
+    let Proxied {
+        err,
+        lost,
+        self_p50,
+        self_p99,
+        rt,
+    } = proxy;
     let (p50, p99) = (quantile(&err, 0.5), quantile(&err, 0.99));
     let (b50, b99) = (quantile(&base, 0.5), quantile(&base, 0.99));
     Ok(vec![
@@ -207,6 +154,74 @@ pub fn run(n: usize, rate: f64) -> anyhow::Result<Vec<Row>> {
         .ratio(b99 / p99)
         .pass(p99 <= 100e-6 && lost == 0),
     ])
+}
+
+/// The real proxy's figures: release errors (s), datagrams lost, its own release-error
+/// p50/p99 (s) and whether it ran `SCHED_FIFO`.
+struct Proxied {
+    err: Vec<f64>,
+    lost: usize,
+    self_p50: f64,
+    self_p99: f64,
+    rt: bool,
+}
+
+/// `n` datagrams at `rate`/s through the real proxy (trace and report in `dir`) to an
+/// independent receiver.
+fn through_proxy(dir: &Path, n: usize, rate: f64) -> anyhow::Result<Proxied> {
+    let recv = start_receiver(n)?;
+    let record = dir.join("record.csv");
+    let report = dir.join("proxy.json");
+    let mut c = proxy_record::ispace_proxy(recv.addr, 7, &record);
+    c.arg("--report-json").arg(&report);
+    let mut proxy = util::spawn_server(c)?;
+    let sent = send_paced(proxy.addr, n, rate)?;
+    let arrivals = collect(recv)?;
+    util::terminate(&mut proxy.child)?;
+    let text = std::fs::read_to_string(&record)?;
+    let sched = proxy_record::lines(&text, "up")?;
+    if sched.len() != n {
+        bail!("proxy recorded {} of {n} datagrams", sched.len());
+    }
+    let epoch = (0..n)
+        .map(|k| sent[k] - (sched[k].t_s * 1e9).round() as i128)
+        .max()
+        .unwrap_or(0);
+    let mut err = Vec::with_capacity(n);
+    for (k, r) in sched.iter().enumerate() {
+        if let Some(Some(a)) = arrivals.get(k) {
+            let s = epoch + ((r.t_s + r.delay_s) * 1e9).round() as i128;
+            err.push((a - s) as f64 * 1e-9);
+        }
+    }
+    let rep = util::read_json(&report)?;
+    Ok(Proxied {
+        lost: n - err.len(),
+        err,
+        self_p50: rep["release_error_up_s"]["p50"]
+            .as_f64()
+            .unwrap_or(f64::NAN),
+        self_p99: rep["release_error_up_s"]["p99"]
+            .as_f64()
+            .unwrap_or(f64::NAN),
+        rt: rep["realtime"].as_bool().unwrap_or(false),
+    })
+}
+
+/// One-way times (s) of `m` datagrams at `rate`/s straight to a receiver, no proxy.
+fn hop(m: usize, rate: f64) -> anyhow::Result<Vec<f64>> {
+    let r = start_receiver(m)?;
+    let to = r.addr;
+    let sent_direct = send_paced(to, m, rate)?;
+    let arr = collect(r)?;
+    Ok((0..m)
+        .filter_map(|k| {
+            arr.get(k)
+                .copied()
+                .flatten()
+                .map(|a| (a - sent_direct[k]) as f64 * 1e-9)
+        })
+        .collect())
 }
 
 /// The same delays (same model and seed) applied by `tokio::time::sleep_until`.
