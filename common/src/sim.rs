@@ -13,10 +13,11 @@
 //! inputs and seeds. The controller sees each flow as one peer (the flow id), as it sees
 //! each upstream socket of the proxy.
 
-use crate::controller_core::{ControllerCore, Decision};
-use crate::plant_core::{PlantCore, TrajectoryRow};
+use crate::controller_core::{ControllerConfig, ControllerCore, Decision};
+use crate::plant_core::{PlantConfig, PlantCore, TrajectoryRow};
 use crate::proxy_core::{DelayFn, DelayRecord, DelaySource, Origin, ProxyCore, ProxyCoreConfig};
-use crate::rtt::{DropReason, Impairments, NetworkDrops};
+use crate::rtt::{DropReason, Impairments, NetworkDrops, RttPairing};
+use crate::scenario::{Resolved, ScenarioError};
 
 pub use crate::rtt::Dir;
 
@@ -138,6 +139,44 @@ pub fn net_with<F: FnMut(Dir) -> Option<f64>>(
     delay: F,
 ) -> ProxyCore<u32, DelayFn<F>> {
     ProxyCore::new(ProxyCoreConfig::default(), impair, DelayFn(delay))
+}
+
+/// The three cores of a virtual run of a scenario, as `ispace sim` and the Python package
+/// build them.
+pub struct VirtualCores {
+    pub plant: PlantCore,
+    pub controller: ControllerCore<u32>,
+    pub net: ProxyCore<u32>,
+}
+
+/// The cores of a virtual run of `r`: the plant of `plant_cfg` on the scenario's robot and
+/// path; the controller of `controller_cfg`, holding the scenario's key as the binaries do
+/// (`controller --key-file`); and the network of the scenario's RTT law (its per-flow
+/// pairing), impairments and queue, recording the delays it applies (which changes no
+/// decision of the core). Fails when the RTT law cannot be built.
+pub fn virtual_cores(
+    r: &Resolved,
+    plant_cfg: PlantConfig,
+    controller_cfg: ControllerConfig,
+) -> Result<VirtualCores, ScenarioError> {
+    let net = r.network_config();
+    let model = net.rtt_model()?;
+    let plant = PlantCore::new(plant_cfg, r.robot.clone(), (*r.path).clone());
+    let mut controller: ControllerCore<u32> = ControllerCore::new(controller_cfg);
+    if let Some(k) = r.key.clone() {
+        controller.set_key(k);
+    }
+    let core = ProxyCoreConfig {
+        queue: net.queue,
+        record: true,
+        ..ProxyCoreConfig::default()
+    };
+    let pairing = RttPairing::new(model, net.split);
+    Ok(VirtualCores {
+        plant,
+        controller,
+        net: ProxyCore::new(core, net.impairments(), pairing),
+    })
 }
 
 /// [`run_loop_net`] with no impairment: `delay(dir)` alone delays or loses each datagram.

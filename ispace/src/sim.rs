@@ -7,11 +7,10 @@
 use crate::report::{ControllerPart, NetworkDir, NetworkPart, PlantPart, RunReport};
 use crate::run::{Output, RunOptions};
 use anyhow::Context;
-use common::controller_core::{ControllerCore, ControllerCounters};
+use common::controller_core::ControllerCounters;
 use common::decimal::round6;
-use common::plant_core::{PlantCore, PlantSummary, TrajectoryRow};
-use common::proxy_core::{ProxyCore, ProxyCoreConfig};
-use common::rtt::{Dir, ImpairCounts, NetworkDrops, RttPairing};
+use common::plant_core::{PlantSummary, TrajectoryRow};
+use common::rtt::{Dir, ImpairCounts, NetworkDrops};
 use common::scenario::{Resolved, Weights};
 use recording::deferred::Deferred;
 use recording::TimeBase;
@@ -50,26 +49,16 @@ pub fn simulate_observed(
     obs: &mut impl common::sim::LoopObserver,
 ) -> anyhow::Result<SimOutcome> {
     let s = &scenario.scenario;
-    let net = scenario.network_config();
-    let model = net.rtt_model().map_err(|e| config_err("scenario", e))?;
-    let mut plant = PlantCore::new(
+    let common::sim::VirtualCores {
+        mut plant,
+        mut controller,
+        mut net,
+    } = common::sim::virtual_cores(
+        scenario,
         scenario.plant_config(weights),
-        scenario.robot.clone(),
-        (*scenario.path).clone(),
-    );
-    let mut controller: ControllerCore<u32> = ControllerCore::new(scenario.controller_config());
-    // Both ends hold the scenario's key, as the binaries do (`controller --key-file`).
-    if let Some(k) = scenario.key.clone() {
-        controller.set_key(k);
-    }
-    // Recording the applied delays changes no decision of the core.
-    let core = ProxyCoreConfig {
-        queue: net.queue,
-        record: true,
-        ..ProxyCoreConfig::default()
-    };
-    let pairing = RttPairing::new(model, net.split);
-    let mut net = ProxyCore::new(core, net.impairments(), pairing);
+        scenario.controller_config(),
+    )
+    .map_err(|e| config_err("scenario", e))?;
     let wall = std::time::Instant::now();
     let net_drops = common::sim::run_loop_observed(&mut plant, &mut controller, &mut net, obs);
     let wall_s = wall.elapsed().as_secs_f64();

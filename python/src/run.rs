@@ -5,10 +5,8 @@
 use crate::adapter::{self, Failure, Source};
 use crate::json;
 use crate::scenario::PyScenario;
-use common::controller_core::ControllerCore;
 use common::plant_core::{PlantCore, PlantSummary, TrajectoryRow};
-use common::proxy_core::{ProxyCore, ProxyCoreConfig};
-use common::rtt::{Dir, ImpairCounts, RttPairing};
+use common::rtt::{Dir, ImpairCounts};
 use common::scenario::{MiddlewareKind, Resolved, Scenario};
 use proto::wire::{self, Packet};
 use pyo3::exceptions::{PyTypeError, PyValueError};
@@ -134,32 +132,22 @@ pub fn simulate(
     mut collected: Collected,
 ) -> PyResult<Outcome> {
     let s = &r.scenario;
-    let net = r.network_config();
-    let model = net
-        .rtt_model()
-        .map_err(|e| PyValueError::new_err(e.to_string()))?;
     let weights = common::baseline::weights(r);
     let mut plant_cfg = r.plant_config(&weights);
     if let Some(c) = &custom {
         plant_cfg.mode = c.plant_mode;
     }
-    let mut plant = PlantCore::new(plant_cfg, r.robot.clone(), (*r.path).clone());
     let mut cfg = r.controller_config();
     let name = custom
         .as_ref()
         .map_or_else(|| s.controller.middleware.to_string(), |c| c.name.clone());
     cfg.middleware.custom = custom;
-    let mut controller: ControllerCore<u32> = ControllerCore::new(cfg);
-    if let Some(k) = r.key.clone() {
-        controller.set_key(k);
-    }
-    let core = ProxyCoreConfig {
-        queue: net.queue,
-        record: true,
-        ..ProxyCoreConfig::default()
-    };
-    let pairing = RttPairing::new(model, net.split);
-    let mut net = ProxyCore::new(core, net.impairments(), pairing);
+    let common::sim::VirtualCores {
+        mut plant,
+        mut controller,
+        mut net,
+    } = common::sim::virtual_cores(r, plant_cfg, cfg)
+        .map_err(|e| PyValueError::new_err(e.to_string()))?;
     let wall = std::time::Instant::now();
     let drops =
         common::sim::run_loop_observed(&mut plant, &mut controller, &mut net, &mut collected);
