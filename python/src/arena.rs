@@ -106,8 +106,31 @@ pub fn arena(
     seed: u64,
 ) -> PyResult<PyArenaData> {
     let failure = Failure::default();
+    let entrants = entrants_of(&compensators, &failure)?;
+    let loops: Vec<LoopMode> = loops
+        .iter()
+        .map(|l| l.parse::<LoopMode>().map_err(val_err))
+        .collect::<PyResult<_>>()?;
+    let scens: Vec<(String, Scenario)> = scenarios
+        .iter()
+        .map(|(n, s)| (n.clone(), s.scenario.clone()))
+        .collect();
+    if scens.is_empty() || loops.is_empty() {
+        return Err(val_err("arena: no scenario or no loop"));
+    }
+    let runs = runs.max(1);
+    let result = py.detach(|| cells(&entrants, &scens, &loops, runs, seed))?;
+    if let Some(e) = failure.take() {
+        return Err(e);
+    }
+    Ok(PyArenaData { result })
+}
+
+/// The entrants `compensators` names (each a registered compensator's name or a
+/// Middleware class, whose failures go to `failure`); every arena compensator when none.
+fn entrants_of(compensators: &[Bound<'_, PyAny>], failure: &Failure) -> PyResult<Vec<Entrant>> {
     let mut entrants = Vec::new();
-    for c in &compensators {
+    for c in compensators {
         if let Ok(name) = c.extract::<String>() {
             let kind: MiddlewareKind = name.parse().map_err(val_err)?;
             entrants.push(Entrant {
@@ -142,76 +165,68 @@ pub fn arena(
             })
             .collect();
     }
-    let loops: Vec<LoopMode> = loops
-        .iter()
-        .map(|l| l.parse::<LoopMode>().map_err(val_err))
-        .collect::<PyResult<_>>()?;
-    let scens: Vec<(String, Scenario)> = scenarios
-        .iter()
-        .map(|(n, s)| (n.clone(), s.scenario.clone()))
+    Ok(entrants)
+}
+
+/// Every cell (loop x scenario x entrant, `runs` seeds from `seed`) with each entrant's
+/// own zero-delay J, paired with the best of its scenario: the result's JSON.
+fn cells(
+    entrants: &[Entrant],
+    scens: &[(String, Scenario)],
+    loops: &[LoopMode],
+    runs: u64,
+    seed: u64,
+) -> PyResult<Value> {
+    let mut no_delay = Scenario::default();
+    no_delay.network.rtt = "none".parse().map_err(val_err)?;
+    let none = Entrant {
+        name: "none".into(),
+        kind: MiddlewareKind::NONE,
+        custom: None,
+    };
+    let zero = one(&no_delay, LoopMode::StopAndWait, &none, no_delay.seed)?;
+    let zero_jobs: Vec<(usize, usize)> = (0..loops.len())
+        .flat_map(|l| (0..entrants.len()).map(move |c| (l, c)))
         .collect();
-    if scens.is_empty() || loops.is_empty() {
-        return Err(val_err("arena: no scenario or no loop"));
-    }
-    let runs = runs.max(1);
-    let result = py.detach(|| -> PyResult<Value> {
-        let mut no_delay = Scenario::default();
-        no_delay.network.rtt = "none".parse().map_err(val_err)?;
-        let none = Entrant {
-            name: "none".into(),
-            kind: MiddlewareKind::NONE,
-            custom: None,
-        };
-        let zero = one(&no_delay, LoopMode::StopAndWait, &none, no_delay.seed)?;
-        let zero_jobs: Vec<(usize, usize)> = (0..loops.len())
-            .flat_map(|l| (0..entrants.len()).map(move |c| (l, c)))
-            .collect();
-        let zero_done = map(&zero_jobs, |&(l, c)| {
-            one(&no_delay, loops[l], &entrants[c], no_delay.seed)
-        })?;
-        let jobs: Vec<(usize, usize, usize, u64)> = (0..loops.len())
-            .flat_map(|l| {
-                let (n, m) = (scens.len(), entrants.len());
-                (0..n).flat_map(move |s| {
-                    (0..m).flat_map(move |c| (0..runs).map(move |k| (l, s, c, k)))
-                })
-            })
-            .collect();
-        let done = map(&jobs, |&(l, s, c, k)| {
-            one(&scens[s].1, loops[l], &entrants[c], seed + k)
-        })?;
-        let mut cells: Vec<Cell> = Vec::new();
-        for (i, &(l, s, c, k)) in jobs.iter().enumerate() {
-            // Jobs run cell by cell, seeds innermost.
-            if k == 0 {
-                let z = zero_jobs.iter().position(|&j| j == (l, c));
-                cells.push(Cell {
-                    compensator: entrants[c].name.clone(),
-                    scenario: scens[s].0.clone(),
-                    mode: "sim",
-                    lp: loops[l].to_string(),
-                    runs: Vec::new(),
-                    seeds: Vec::new(),
-                    zero_delay_j: z.map(|z| zero_done[z].j),
-                    paired: None,
-                });
-            }
-            if let Some(cell) = cells.last_mut() {
-                cell.runs.push(done[i]);
-                cell.seeds.push(k);
-            }
-        }
-        pair_with_best(&mut cells);
-        Ok(json!({
-            "zero_delay": {"rms_m": zero.rms, "j1": zero.j1, "j2_s": zero.j2},
-            "cells": cells.iter().map(|c| c.json(zero.rms)).collect::<Vec<_>>(),
-            "seeds": [seed, seed + runs - 1],
-        }))
+    let zero_done = map(&zero_jobs, |&(l, c)| {
+        one(&no_delay, loops[l], &entrants[c], no_delay.seed)
     })?;
-    if let Some(e) = failure.take() {
-        return Err(e);
+    let jobs: Vec<(usize, usize, usize, u64)> = (0..loops.len())
+        .flat_map(|l| {
+            let (n, m) = (scens.len(), entrants.len());
+            (0..n).flat_map(move |s| (0..m).flat_map(move |c| (0..runs).map(move |k| (l, s, c, k))))
+        })
+        .collect();
+    let done = map(&jobs, |&(l, s, c, k)| {
+        one(&scens[s].1, loops[l], &entrants[c], seed + k)
+    })?;
+    let mut cells: Vec<Cell> = Vec::new();
+    for (i, &(l, s, c, k)) in jobs.iter().enumerate() {
+        // Jobs run cell by cell, seeds innermost.
+        if k == 0 {
+            let z = zero_jobs.iter().position(|&j| j == (l, c));
+            cells.push(Cell {
+                compensator: entrants[c].name.clone(),
+                scenario: scens[s].0.clone(),
+                mode: "sim",
+                lp: loops[l].to_string(),
+                runs: Vec::new(),
+                seeds: Vec::new(),
+                zero_delay_j: z.map(|z| zero_done[z].j),
+                paired: None,
+            });
+        }
+        if let Some(cell) = cells.last_mut() {
+            cell.runs.push(done[i]);
+            cell.seeds.push(k);
+        }
     }
-    Ok(PyArenaData { result })
+    pair_with_best(&mut cells);
+    Ok(json!({
+        "zero_delay": {"rms_m": zero.rms, "j1": zero.j1, "j2_s": zero.j2},
+        "cells": cells.iter().map(|c| c.json(zero.rms)).collect::<Vec<_>>(),
+        "seeds": [seed, seed + runs - 1],
+    }))
 }
 
 /// The table of `result`'s cells (the columns of `lab arena`'s table, less the real runs).

@@ -398,22 +398,7 @@ impl PyEnvCore {
         Bound<'py, PyBytes>,
     )> {
         let n = self.envs.len();
-        if actions.len() != n * 16 {
-            return Err(val_err(format!(
-                "actions: {} bytes for {n} environments of 2 f64 each",
-                actions.len()
-            )));
-        }
-        let acts: Vec<Command> = actions
-            .chunks_exact(16)
-            .map(|c| {
-                let f = |b: &[u8]| f64::from_le_bytes(b.try_into().unwrap_or([0; 8]));
-                Command::new(f(&c[..8]), f(&c[8..]))
-            })
-            .collect();
-        let mut rewards = vec![0f64; n];
-        let mut term = vec![0u8; n];
-        let mut trunc = vec![0u8; n];
+        let acts = parse_actions(actions, n)?;
         let threads = self.threads.min(n);
         let (envs, ended, seeds, obs) = (
             &mut self.envs,
@@ -421,83 +406,10 @@ impl PyEnvCore {
             &mut self.seeds,
             &mut self.obs,
         );
-        let res: PyResult<()> = py.detach(|| {
-            let one = |k: usize,
-                       env: &mut Env,
-                       ended: &mut bool,
-                       seed: &mut u64,
-                       o: &mut [f32]|
-             -> PyResult<(f64, u8, u8)> {
-                if *ended {
-                    *seed += n as u64;
-                    env.reset(*seed)?;
-                    *ended = false;
-                    env.observe(o);
-                    return Ok((0.0, 0, 0));
-                }
-                let s = env.step(acts[k]);
-                *ended = s.terminated || s.truncated;
-                env.observe(o);
-                Ok((s.reward, u8::from(s.terminated), u8::from(s.truncated)))
-            };
-            let mut out = vec![(0.0, 0u8, 0u8); n];
-            if threads < 2 {
-                for k in 0..n {
-                    out[k] = one(
-                        k,
-                        &mut envs[k],
-                        &mut ended[k],
-                        &mut seeds[k],
-                        &mut obs[k * OBS_LEN..(k + 1) * OBS_LEN],
-                    )?;
-                }
-            } else {
-                let chunk = n.div_ceil(threads);
-                let results: Vec<PyResult<()>> = std::thread::scope(|sc| {
-                    let hs: Vec<_> = envs
-                        .chunks_mut(chunk)
-                        .zip(ended.chunks_mut(chunk))
-                        .zip(seeds.chunks_mut(chunk))
-                        .zip(obs.chunks_mut(chunk * OBS_LEN))
-                        .zip(out.chunks_mut(chunk))
-                        .enumerate()
-                        .map(|(ci, ((((e, d), s), o), r))| {
-                            let one = &one;
-                            sc.spawn(move || -> PyResult<()> {
-                                for i in 0..e.len() {
-                                    let k = ci * chunk + i;
-                                    r[i] = one(
-                                        k,
-                                        &mut e[i],
-                                        &mut d[i],
-                                        &mut s[i],
-                                        &mut o[i * OBS_LEN..(i + 1) * OBS_LEN],
-                                    )?;
-                                }
-                                Ok(())
-                            })
-                        })
-                        .collect();
-                    hs.into_iter()
-                        .map(|h| {
-                            h.join()
-                                .unwrap_or_else(|_| Err(val_err("an environment panicked")))
-                        })
-                        .collect()
-                });
-                for r in results {
-                    r?;
-                }
-            }
-            for (k, (r, t, u)) in out.into_iter().enumerate() {
-                rewards[k] = r;
-                term[k] = t;
-                trunc[k] = u;
-            }
-            Ok(())
-        });
-        res?;
-        let rb: Vec<u8> = rewards.iter().flat_map(|x| x.to_le_bytes()).collect();
+        let out = py.detach(|| step_all(envs, ended, seeds, obs, &acts, threads))?;
+        let rb: Vec<u8> = out.iter().flat_map(|x| x.0.to_le_bytes()).collect();
+        let term: Vec<u8> = out.iter().map(|x| x.1).collect();
+        let trunc: Vec<u8> = out.iter().map(|x| x.2).collect();
         Ok((
             PyBytes::new(py, &le_f32(&self.obs)),
             PyBytes::new(py, &rb),
@@ -538,4 +450,108 @@ impl PyEnvCore {
     fn times(&self) -> Vec<f64> {
         self.envs.iter().map(|e| e.t).collect()
     }
+}
+
+/// `actions` as `n` commands (2 little-endian f64 each: v, omega).
+fn parse_actions(actions: &[u8], n: usize) -> PyResult<Vec<Command>> {
+    if actions.len() != n * 16 {
+        return Err(val_err(format!(
+            "actions: {} bytes for {n} environments of 2 f64 each",
+            actions.len()
+        )));
+    }
+    Ok(actions
+        .chunks_exact(16)
+        .map(|c| {
+            let f = |b: &[u8]| f64::from_le_bytes(b.try_into().unwrap_or([0; 8]));
+            Command::new(f(&c[..8]), f(&c[8..]))
+        })
+        .collect())
+}
+
+/// One environment's step with `act`, its observation written to `o`; one that `ended`
+/// at the last step is reset instead with its seed advanced by `n` (reward 0, not ended).
+/// Its reward, terminated and truncated.
+fn advance(
+    env: &mut Env,
+    ended: &mut bool,
+    seed: &mut u64,
+    o: &mut [f32],
+    act: Command,
+    n: usize,
+) -> PyResult<(f64, u8, u8)> {
+    if *ended {
+        *seed += n as u64;
+        env.reset(*seed)?;
+        *ended = false;
+        env.observe(o);
+        return Ok((0.0, 0, 0));
+    }
+    let s = env.step(act);
+    *ended = s.terminated || s.truncated;
+    env.observe(o);
+    Ok((s.reward, u8::from(s.terminated), u8::from(s.truncated)))
+}
+
+/// [`advance`] for every environment, on the calling thread or split among `threads`.
+fn step_all(
+    envs: &mut [Env],
+    ended: &mut [bool],
+    seeds: &mut [u64],
+    obs: &mut [f32],
+    acts: &[Command],
+    threads: usize,
+) -> PyResult<Vec<(f64, u8, u8)>> {
+    let n = envs.len();
+    let mut out = vec![(0.0, 0u8, 0u8); n];
+    if threads < 2 {
+        for k in 0..n {
+            out[k] = advance(
+                &mut envs[k],
+                &mut ended[k],
+                &mut seeds[k],
+                &mut obs[k * OBS_LEN..(k + 1) * OBS_LEN],
+                acts[k],
+                n,
+            )?;
+        }
+        return Ok(out);
+    }
+    let chunk = n.div_ceil(threads);
+    let results: Vec<PyResult<()>> = std::thread::scope(|sc| {
+        let hs: Vec<_> = envs
+            .chunks_mut(chunk)
+            .zip(ended.chunks_mut(chunk))
+            .zip(seeds.chunks_mut(chunk))
+            .zip(obs.chunks_mut(chunk * OBS_LEN))
+            .zip(out.chunks_mut(chunk))
+            .enumerate()
+            .map(|(ci, ((((e, d), s), o), r))| {
+                sc.spawn(move || -> PyResult<()> {
+                    for i in 0..e.len() {
+                        let k = ci * chunk + i;
+                        r[i] = advance(
+                            &mut e[i],
+                            &mut d[i],
+                            &mut s[i],
+                            &mut o[i * OBS_LEN..(i + 1) * OBS_LEN],
+                            acts[k],
+                            n,
+                        )?;
+                    }
+                    Ok(())
+                })
+            })
+            .collect();
+        hs.into_iter()
+            .map(|h| {
+                h.join()
+                    .unwrap_or_else(|_| Err(val_err("an environment panicked")))
+            })
+            .collect()
+    });
+    for r in results {
+        r?;
+    }
+    Ok(out)
 }
