@@ -22,14 +22,8 @@ struct Cli {
     /// (ROS 2 messages; docs/RECORDING.md).
     #[arg(long)]
     mcap: Option<std::path::PathBuf>,
-    /// Stream the same channels live to Foxglove: a WebSocket server on this address
-    /// (e.g. 127.0.0.1:8766).
-    #[arg(long)]
-    live: Option<SocketAddr>,
-    /// An Origin (`scheme://host[:port]`) whose browser pages may open the live view,
-    /// besides loopback ones and clients that send none; repeatable (docs/RECORDING.md).
-    #[arg(long = "live-origin", value_name = "ORIGIN", value_parser = recording::live_gate::parse_origin)]
-    live_origin: Vec<String>,
+    #[command(flatten)]
+    live: recording::live_args::LiveArgs,
     /// Do not ask the kernel to keep CPUs out of deep idle states while running
     /// (`/dev/cpu_dma_latency` at 0 µs; see docs/PERFORMANCE.md).
     #[arg(long)]
@@ -101,10 +95,10 @@ fn real_main(cli: Cli) -> anyhow::Result<()> {
             realtime: cli.realtime,
             keep_warm: !cli.no_keep_warm,
             fault: cli.fault,
-            record: (cli.mcap.is_some() || cli.live.is_some()).then(|| controller::RecordTo {
+            record: (cli.mcap.is_some() || cli.live.live.is_some()).then(|| controller::RecordTo {
                 file: cli.mcap.clone(),
-                live: cli.live,
-                live_origins: cli.live_origin.clone(),
+                live: cli.live.live,
+                live_origins: cli.live.live_origin.clone(),
                 scenario_toml: resolved.scenario.to_toml(),
             }),
         };

@@ -39,14 +39,8 @@ struct Cli {
     /// Record the run as MCAP here (ROS 2 messages; docs/RECORDING.md).
     #[arg(long)]
     mcap: Option<std::path::PathBuf>,
-    /// Stream the same channels live to Foxglove: a WebSocket server on this address
-    /// (e.g. 127.0.0.1:8765).
-    #[arg(long)]
-    live: Option<SocketAddr>,
-    /// An Origin (`scheme://host[:port]`) whose browser pages may open the live view,
-    /// besides loopback ones and clients that send none; repeatable (docs/RECORDING.md).
-    #[arg(long = "live-origin", value_name = "ORIGIN", value_parser = recording::live_gate::parse_origin)]
-    live_origin: Vec<String>,
+    #[command(flatten)]
+    live: recording::live_args::LiveArgs,
     /// Write the run summary JSON here.
     #[arg(long)]
     summary_json: Option<std::path::PathBuf>,
@@ -180,10 +174,10 @@ fn real_main(cli: Cli) -> anyhow::Result<()> {
         progress_every: cli.progress,
         timer,
         warm_up: !cli.no_warm_up,
-        mcap: (cli.mcap.is_some() || cli.live.is_some()).then(|| plant::record::McapOut {
+        mcap: (cli.mcap.is_some() || cli.live.live.is_some()).then(|| plant::record::McapOut {
             file: cli.mcap.clone(),
-            live: cli.live,
-            live_origins: cli.live_origin.clone(),
+            live: cli.live.live,
+            live_origins: cli.live.live_origin.clone(),
             scenario_toml: resolved.scenario.to_toml(),
         }),
     };
@@ -241,7 +235,7 @@ fn check_modes(cli: &Cli) -> anyhow::Result<()> {
             "not available with --fleet (one summary for the fleet)",
         ));
     }
-    if cli.fleet.is_some() && (cli.mcap.is_some() || cli.live.is_some()) {
+    if cli.fleet.is_some() && (cli.mcap.is_some() || cli.live.live.is_some()) {
         return Err(config_err("--mcap/--live", "not available with --fleet"));
     }
     if let Some(p) = &cli.mcap {

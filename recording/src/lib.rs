@@ -13,6 +13,7 @@
 pub mod cdr;
 pub mod deferred;
 pub mod live;
+pub mod live_args;
 pub mod live_gate;
 pub mod merge;
 pub mod msgs;
