@@ -13,8 +13,7 @@
 //!   plant's) sending up to 33,000 datagrams a second during the run.
 
 use ispace_integration::{controller, read_json, run_plant, scratch};
-use proto::geom::{Command, Pose};
-use proto::wire::{self, Header, Packet, SensorPacket};
+use proto::wire;
 use serde_json::Value;
 use std::net::{SocketAddr, UdpSocket};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -84,31 +83,6 @@ fn judge(what: &str, base: &Value, attacked: &Value, sent: u64) {
     if let Err(e) = check(what, base, attacked, sent) {
         panic!("{e}");
     }
-}
-
-/// A sample of plant `plant_id` reporting `rtt` as measurement `k`.
-fn sample(plant_id: u32, k: u64, rtt: f64) -> Vec<u8> {
-    let mut b = Vec::new();
-    wire::encode(
-        &Packet::Sensor(SensorPacket {
-            header: Header {
-                plant_id,
-                epoch: 1,
-                seq: k,
-                send_time_ns: k,
-            },
-            sample_seq: k,
-            sample_time_ns: k * 10_000_000,
-            pose: Pose::new(0.0, 0.0, 0.0),
-            applied_sample_seq: k - 1,
-            applied: Command::new(0.2, 0.0),
-            wheel_speeds: [6.0, 6.0],
-            rtt_sample_seq: k - 1,
-            last_rtt_s: rtt,
-        }),
-        &mut b,
-    );
-    b
 }
 
 /// Run `attack` on a thread until the plant's run ends; the datagrams it sent.
@@ -210,7 +184,7 @@ fn an_hour_of_rtt(tag: &str, per_ms: u64) -> Value {
             let mut k = 1;
             while !flag.load(Ordering::Relaxed) {
                 for _ in 0..per_ms.max(1) {
-                    let _ = s.send_to(&sample(1, k, 3600.0), addr);
+                    let _ = s.send_to(&wire::samples::at_rest(1, k, 3600.0), addr);
                     k += 1;
                 }
                 let pause = if per_ms == 0 { 6_667 } else { 1_000 };
@@ -261,14 +235,14 @@ fn ten_thousand_plant_ids_from_one_address() {
     // From another IP than the plant's (127.0.0.1): the per-source limits tell them apart.
     let s = UdpSocket::bind("127.0.3.1:0").unwrap();
     for id in 1_000..11_000 {
-        let _ = s.send_to(&sample(id, 1, 0.0), addr);
+        let _ = s.send_to(&wire::samples::at_rest(id, 1, 0.0), addr);
     }
     let (attacked, sent) = during(
         move |flag| {
             let mut id = 11_000;
             while !flag.load(Ordering::Relaxed) {
                 for _ in 0..20 {
-                    let _ = s.send_to(&sample(id, 1, 0.0), addr);
+                    let _ = s.send_to(&wire::samples::at_rest(id, 1, 0.0), addr);
                     id += 1;
                 }
                 std::thread::sleep(Duration::from_millis(1));

@@ -111,20 +111,12 @@ pub fn run(addresses: u32) -> anyhow::Result<Vec<Row>> {
     let replays = c["drops"]["replay"].as_u64().unwrap_or(0);
     let cookies = c["cookie_replies"].as_u64().unwrap_or(0);
     let resets = c["epoch_resets"].as_u64().unwrap_or(0);
-    let ok = base.0
-        && attacked.0
-        && (attacked.1 - base.1).abs() <= 0.1 * base.1
-        && opened == 1
-        && resets == 1;
-    Ok(vec![Row::new(
+    Ok(vec![crate::attack_unkeyed::j_row(
         &format!(
-            "keyed plant J, a captured sample replayed from {addresses} addresses ({n} datagrams: {replays} dropped replay, {cookies} cookie replies in both runs; sessions: {opened} opened, {resets} new epoch; commands {} vs {}; J1 {:.4} vs {:.4})",
-            attacked.2, base.2, attacked.3, base.3
+            "keyed plant J, a captured sample replayed from {addresses} addresses ({n} datagrams: {replays} dropped replay, {cookies} cookie replies in both runs; sessions: {opened} opened, {resets} new epoch"
         ),
-        "goal, J within 10 %",
-        format!("{:.4}", attacked.1),
-        format!("{:.4} (no attack)", base.1),
-    )
-    .ratio(attacked.1 / base.1)
-    .pass(ok)])
+        base,
+        attacked,
+        opened == 1 && resets == 1,
+    )])
 }

@@ -8,8 +8,7 @@
 //! 0.2 s RTT differs from the next by up to a third on this VM, attack or not).
 
 use crate::util::{self, Row};
-use proto::geom::{Command as Cmd, Pose};
-use proto::wire::{self, Header, Packet, SensorPacket};
+use proto::wire;
 use std::net::{SocketAddr, UdpSocket};
 use std::process::Command;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -54,31 +53,6 @@ pub(crate) fn plant(
         v["commands_applied"].as_u64().unwrap_or(0),
         v["j1"].as_f64().unwrap_or(f64::NAN),
     ))
-}
-
-/// A sample of plant `plant_id` reporting `rtt` as measurement `k`.
-fn sample(plant_id: u32, k: u64, rtt: f64) -> Vec<u8> {
-    let mut b = Vec::new();
-    wire::encode(
-        &Packet::Sensor(SensorPacket {
-            header: Header {
-                plant_id,
-                epoch: 1,
-                seq: k,
-                send_time_ns: k,
-            },
-            sample_seq: k,
-            sample_time_ns: k * 10_000_000,
-            pose: Pose::new(0.0, 0.0, 0.0),
-            applied_sample_seq: k - 1,
-            applied: Cmd::new(0.2, 0.0),
-            wheel_speeds: [6.0, 6.0],
-            rtt_sample_seq: k - 1,
-            last_rtt_s: rtt,
-        }),
-        &mut b,
-    );
-    b
 }
 
 /// The processes in front of the plant: a controller with `ctrl_args`, and a proxy with
@@ -155,10 +129,22 @@ fn during(
 }
 
 fn row(what: &str, base: Figures, attacked: Figures, sent: u64, detail: String) -> Row {
-    let ok = base.0 && attacked.0 && (attacked.1 - base.1).abs() <= 0.1 * base.1;
+    j_row(
+        &format!("unkeyed plant J, {what} ({sent} datagrams; {detail}"),
+        base,
+        attacked,
+        true,
+    )
+}
+
+/// The row judging the plant's J under an attack against its run without: the goal reached
+/// both times, J within 10 %, and `also`. `head` names the attack and opens the
+/// parenthesis the commands applied and the J1s close.
+pub(crate) fn j_row(head: &str, base: Figures, attacked: Figures, also: bool) -> Row {
+    let ok = base.0 && attacked.0 && (attacked.1 - base.1).abs() <= 0.1 * base.1 && also;
     Row::new(
         &format!(
-            "unkeyed plant J, {what} ({sent} datagrams; {detail}; commands {} vs {}; J1 {:.4} vs {:.4})",
+            "{head}; commands {} vs {}; J1 {:.4} vs {:.4})",
             attacked.2, base.2, attacked.3, base.3
         ),
         "goal, J within 10 %",
@@ -213,7 +199,7 @@ fn rtt_attack() -> anyhow::Result<Row> {
         };
         let mut k = 1;
         while !flag.load(Ordering::Relaxed) {
-            let _ = sock.send_to(&sample(1, k, 3600.0), to);
+            let _ = sock.send_to(&wire::samples::at_rest(1, k, 3600.0), to);
             k += 1;
             std::thread::sleep(Duration::from_micros(6_667));
         }
@@ -239,12 +225,12 @@ fn ids_attack(ids: u32) -> anyhow::Result<Row> {
             return 0;
         };
         for id in 1_000..1_000 + ids {
-            let _ = sock.send_to(&sample(id, 1, 0.0), to);
+            let _ = sock.send_to(&wire::samples::at_rest(id, 1, 0.0), to);
         }
         let mut id = 1_000 + ids;
         while !flag.load(Ordering::Relaxed) {
             for _ in 0..20 {
-                let _ = sock.send_to(&sample(id, 1, 0.0), to);
+                let _ = sock.send_to(&wire::samples::at_rest(id, 1, 0.0), to);
                 id += 1;
             }
             std::thread::sleep(Duration::from_millis(1));

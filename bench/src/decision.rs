@@ -14,8 +14,8 @@ use common::path::Path;
 use common::scenario::MiddlewareKind;
 use common::tracker::QcParams;
 use common::ugv::UgvParams;
-use proto::geom::{Command, Pose};
-use proto::wire::{self, ControlPacket, Header, Packet, SensorPacket};
+use proto::geom::Command;
+use proto::wire::{self, ControlPacket, Packet, SensorPacket};
 use std::net::UdpSocket;
 use std::sync::Arc;
 use std::time::Instant;
@@ -23,7 +23,9 @@ use std::time::Instant;
 /// The handling target of the GSM (p50, s): the fleet's figure, here without the send.
 const GSM_TARGET: f64 = 3e-6;
 
-fn core(kind: MiddlewareKind, sessions: usize) -> anyhow::Result<ControllerCore<u32>> {
+/// A controller core of `kind` on `turn90` (QC, chapter 5's gains) with room for `sessions`
+/// sessions and 16 more.
+pub(crate) fn core(kind: MiddlewareKind, sessions: usize) -> anyhow::Result<ControllerCore<u32>> {
     let robot = UgvParams::ana2();
     Ok(ControllerCore::new(ControllerConfig {
         path: Arc::new(Path::builtin("turn90")?),
@@ -41,23 +43,7 @@ fn core(kind: MiddlewareKind, sessions: usize) -> anyhow::Result<ControllerCore<
 /// Sample `k` (from 1) of plant `id`: moving along x at 0.3 m/s at T = 10 ms, stop-and-wait
 /// (the previous sample's command applied, its RTT 50 ms reported).
 fn sample(id: u32, k: u64) -> SensorPacket {
-    let t = k as f64 * 0.01;
-    SensorPacket {
-        header: Header {
-            plant_id: id,
-            epoch: 1,
-            seq: k,
-            send_time_ns: k * 10_000_000,
-        },
-        sample_seq: k,
-        sample_time_ns: k * 10_000_000,
-        pose: Pose::new(0.3 * t, 0.0, 0.0),
-        applied_sample_seq: k - 1,
-        applied: Command::new(0.3, 0.0),
-        wheel_speeds: [0.3 / 0.03, 0.3 / 0.03],
-        rtt_sample_seq: k - 1,
-        last_rtt_s: if k > 1 { 0.05 } else { 0.0 },
-    }
+    wire::samples::moving(id, k, if k > 1 { 0.05 } else { 0.0 })
 }
 
 /// The samples of `sessions` plants over `rounds` rounds, encoded, in arrival order.

@@ -3,57 +3,20 @@
 //! the core takes a report at most at `common::controller_core::RTT_CEILING`.
 
 use crate::util::Row;
-use common::controller_core::{ControllerConfig, ControllerCore, TrackerKind, RTT_CEILING};
-use common::gsm::GsmConfig;
-use common::middleware::MiddlewareSpec;
-use common::path::Path;
+use common::controller_core::RTT_CEILING;
 use common::scenario::MiddlewareKind;
-use common::tracker::QcParams;
-use common::ugv::UgvParams;
-use proto::geom::{Command, Pose};
-use proto::wire::{self, Header, Packet, SensorPacket};
-use std::sync::Arc;
+use proto::wire::{self, Packet};
 use std::time::Instant;
-
-fn core(kind: MiddlewareKind) -> anyhow::Result<ControllerCore<u32>> {
-    let robot = UgvParams::ana2();
-    Ok(ControllerCore::new(ControllerConfig {
-        path: Arc::new(Path::builtin("turn90")?),
-        tracker: TrackerKind::Qc(QcParams::chapter5()),
-        gsm: GsmConfig::preset(kind.gsm_preset())?,
-        middleware: MiddlewareSpec::new(kind),
-        drive: common::ugv::DiffDrive::of(&robot),
-        goal_radius: 0.05,
-        max_sessions: 16,
-        session_idle: 30.0,
-        limits: Default::default(),
-    }))
-}
 
 /// Seconds per sample over `n` samples of one session moving along x at 0.3 m/s, each
 /// reporting `rtt` as a new measurement.
 fn per_sample(kind: MiddlewareKind, rtt: f64, n: u64) -> anyhow::Result<f64> {
-    let mut c = core(kind)?;
+    let mut c = crate::decision::core(kind, 0)?;
     let mut buf = Vec::new();
     let t0 = Instant::now();
     for k in 1..=n {
         let t = k as f64 * 0.01;
-        let s = SensorPacket {
-            header: Header {
-                plant_id: 1,
-                epoch: 1,
-                seq: k,
-                send_time_ns: k * 10_000_000,
-            },
-            sample_seq: k,
-            sample_time_ns: k * 10_000_000,
-            pose: Pose::new(0.3 * t, 0.0, 0.0),
-            applied_sample_seq: k - 1,
-            applied: Command::new(0.3, 0.0),
-            wheel_speeds: [0.3 / 0.03, 0.3 / 0.03],
-            rtt_sample_seq: k - 1,
-            last_rtt_s: if k > 1 { rtt } else { 0.0 },
-        };
+        let s = wire::samples::moving(1, k, if k > 1 { rtt } else { 0.0 });
         wire::encode(&Packet::Sensor(s), &mut buf);
         c.handle_datagram(t, 1, &buf);
         while c.poll_transmit().is_some() {}

@@ -2,28 +2,11 @@
 
 use super::{ControllerCore, RTT_CEILING};
 use crate::path::Path;
-use proto::geom::{Command, Pose};
-use proto::wire::{self, Header, Packet, SensorPacket};
+use proto::wire::{self, Packet};
 
 fn sample(k: u64, rtt: f64) -> Vec<u8> {
-    let s = SensorPacket {
-        header: Header {
-            plant_id: 1,
-            epoch: 1,
-            seq: k,
-            send_time_ns: k * 10_000_000,
-        },
-        sample_seq: k,
-        sample_time_ns: k * 10_000_000,
-        pose: Pose::new(0.003 * k as f64, 0.0, 0.0),
-        applied_sample_seq: k - 1,
-        applied: Command::new(0.3, 0.0),
-        wheel_speeds: [10.0, 10.0],
-        rtt_sample_seq: k - 1,
-        last_rtt_s: rtt,
-    };
     let mut b = Vec::new();
-    wire::encode(&Packet::Sensor(s), &mut b);
+    wire::encode(&Packet::Sensor(wire::samples::moving(1, k, rtt)), &mut b);
     b
 }
 

@@ -17,6 +17,7 @@
 pub mod bounds;
 pub(crate) mod codec;
 pub mod reference;
+pub mod samples;
 pub mod vectors;
 
 #[cfg(test)]

@@ -1,0 +1,53 @@
+//! Synthetic sensor samples for load generators, benchmarks and tests: sample `k` (from 1)
+//! of one plant in epoch 1 at T = 10 ms, the previous sample's command applied.
+
+use super::{Header, SensorPacket};
+use crate::geom::{Command, Pose};
+
+/// Sample `k` of plant `plant_id` moving along x at 0.3 m/s (pose `0.3 * k * T`, wheels at
+/// 10 rad/s), sent at its sample time and reporting `last_rtt_s` for sample `k - 1`.
+pub fn moving(plant_id: u32, k: u64, last_rtt_s: f64) -> SensorPacket {
+    SensorPacket {
+        header: Header {
+            plant_id,
+            epoch: 1,
+            seq: k,
+            send_time_ns: k * 10_000_000,
+        },
+        sample_seq: k,
+        sample_time_ns: k * 10_000_000,
+        pose: Pose::new(0.3 * (k as f64 * 0.01), 0.0, 0.0),
+        applied_sample_seq: k.saturating_sub(1),
+        applied: Command::new(0.3, 0.0),
+        wheel_speeds: [0.3 / 0.03, 0.3 / 0.03],
+        rtt_sample_seq: k.saturating_sub(1),
+        last_rtt_s,
+    }
+}
+
+/// Sample `k` of plant `plant_id` at rest at the origin though commanded (0.2, 0) (wheels
+/// at 6 rad/s), header time `k` ns, reporting `last_rtt_s` for sample `k - 1`: what the
+/// unkeyed attacks send, encoded.
+pub fn at_rest(plant_id: u32, k: u64, last_rtt_s: f64) -> Vec<u8> {
+    let mut b = Vec::new();
+    super::encode(
+        &super::Packet::Sensor(SensorPacket {
+            header: Header {
+                plant_id,
+                epoch: 1,
+                seq: k,
+                send_time_ns: k,
+            },
+            sample_seq: k,
+            sample_time_ns: k * 10_000_000,
+            pose: Pose::new(0.0, 0.0, 0.0),
+            applied_sample_seq: k.saturating_sub(1),
+            applied: Command::new(0.2, 0.0),
+            wheel_speeds: [6.0, 6.0],
+            rtt_sample_seq: k.saturating_sub(1),
+            last_rtt_s,
+        }),
+        &mut b,
+    );
+    b
+}
