@@ -51,3 +51,29 @@ pub fn at_rest(plant_id: u32, k: u64, last_rtt_s: f64) -> Vec<u8> {
     );
     b
 }
+
+#[cfg(test)]
+mod tests {
+    use super::super::{decode, encode, Packet};
+
+    #[test]
+    fn both_samples_pass_every_check_and_say_what_they_are_given() {
+        let mut b = Vec::new();
+        encode(&Packet::Sensor(super::moving(7, 3, 0.05)), &mut b);
+        let Ok(Packet::Sensor(m)) = decode(&b) else {
+            panic!("the moving sample does not decode");
+        };
+        assert_eq!(
+            (m.header.plant_id, m.sample_seq, m.applied_sample_seq),
+            (7, 3, 2)
+        );
+        assert_eq!((m.pose.x, m.last_rtt_s), (0.3 * (3.0 * 0.01), 0.05));
+        let Ok(Packet::Sensor(r)) = decode(&super::at_rest(2, 1, 3600.0)) else {
+            panic!("the sample at rest does not decode");
+        };
+        assert_eq!(
+            (r.header.plant_id, r.rtt_sample_seq, r.last_rtt_s),
+            (2, 0, 3600.0)
+        );
+    }
+}
