@@ -10,7 +10,7 @@ use super::link::{ms, Link, Received, ANSWER_WAIT};
 use common::path::Path;
 use common::scenario::MiddlewareKind;
 use proto::geom::{Command, Pose};
-use proto::wire::{ControlPacket, Header, Packet, ReferencePacket, SensorPacket};
+use proto::wire::{self, ControlPacket, Header, Packet, ReferencePacket, SensorPacket};
 use std::time::Instant;
 
 /// Largest forward jump of `sample_seq` a controller accepts (§12.1).
@@ -57,22 +57,13 @@ impl Plant {
     pub(super) fn sample_at(&mut self, sample_seq: u64, pose: Pose) -> SensorPacket {
         self.seq += 1;
         let now = self.link.now_ns();
-        SensorPacket {
-            header: Header {
-                plant_id: self.plant_id,
-                epoch: self.epoch,
-                seq: self.seq,
-                send_time_ns: now,
-            },
-            sample_seq,
-            sample_time_ns: now,
-            pose,
-            applied_sample_seq: self.applied.0,
-            applied: self.applied.1,
-            wheel_speeds: [0.0, 0.0],
-            rtt_sample_seq: 0,
-            last_rtt_s: 0.0,
-        }
+        let header = Header {
+            plant_id: self.plant_id,
+            epoch: self.epoch,
+            seq: self.seq,
+            send_time_ns: now,
+        };
+        wire::samples::probe(header, sample_seq, pose, self.applied)
     }
 
     /// The next sample of this session at the start pose.

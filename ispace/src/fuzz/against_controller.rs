@@ -17,7 +17,7 @@ use common::scenario::Resolved;
 use proto::auth::{self, Key};
 use proto::cookie::{self, Cookie};
 use proto::geom::{Command, Pose};
-use proto::wire::{Header, Packet, SensorPacket, MAX_DATAGRAM};
+use proto::wire::{self, Header, Packet, SensorPacket, MAX_DATAGRAM};
 use rand::Rng;
 use std::collections::VecDeque;
 use std::net::{SocketAddr, UdpSocket};
@@ -68,22 +68,13 @@ impl Session {
     fn sample(&mut self, now_ns: u64, pose: Pose) -> SensorPacket {
         self.seq += 1;
         self.sample_seq += 1;
-        let s = SensorPacket {
-            header: Header {
-                plant_id: self.plant_id,
-                epoch: self.epoch,
-                seq: self.seq,
-                send_time_ns: now_ns,
-            },
-            sample_seq: self.sample_seq,
-            sample_time_ns: now_ns,
-            pose,
-            applied_sample_seq: self.applied.0,
-            applied: self.applied.1,
-            wheel_speeds: [0.0, 0.0],
-            rtt_sample_seq: 0,
-            last_rtt_s: 0.0,
+        let header = Header {
+            plant_id: self.plant_id,
+            epoch: self.epoch,
+            seq: self.seq,
+            send_time_ns: now_ns,
         };
+        let s = wire::samples::probe(header, self.sample_seq, pose, self.applied);
         self.last = Some(s);
         s
     }

@@ -52,6 +52,23 @@ pub fn at_rest(plant_id: u32, k: u64, last_rtt_s: f64) -> Vec<u8> {
     b
 }
 
+/// Sample `sample_seq` of the session `header` names, taken at the header's send time at
+/// `pose`, with `applied` (its sample seq and its speeds) the command in force, and neither
+/// wheel speeds nor an RTT: what the conformance tester's and the fuzzer's plants send.
+pub fn probe(header: Header, sample_seq: u64, pose: Pose, applied: (u64, Command)) -> SensorPacket {
+    SensorPacket {
+        header,
+        sample_seq,
+        sample_time_ns: header.send_time_ns,
+        pose,
+        applied_sample_seq: applied.0,
+        applied: applied.1,
+        wheel_speeds: [0.0, 0.0],
+        rtt_sample_seq: 0,
+        last_rtt_s: 0.0,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::super::{decode, encode, Packet};
