@@ -21,7 +21,7 @@ use crate::util::{self, quantile, us, Row};
 use anyhow::{bail, Context};
 use common::rtt::{RttModel, RttSpec};
 use shell::mmsg::{self, RecvBatch, SendBatch};
-use std::io::{BufRead, Write};
+use std::io::Write;
 use std::net::{SocketAddr, UdpSocket};
 use std::os::fd::AsRawFd;
 use std::process::Command;
@@ -120,19 +120,14 @@ fn seq_of(b: &[u8]) -> Option<u64> {
 /// One echoed datagram: its seq, its arrival at the echo and the echo's send (mono ns).
 type Echoed = (u64, i128, i128);
 
-fn collect(mut r: util::Server) -> anyhow::Result<Vec<Echoed>> {
+fn collect(r: util::Server) -> anyhow::Result<Vec<Echoed>> {
     let mut out = Vec::new();
-    let mut line = String::new();
-    loop {
-        line.clear();
-        if r.stdout.read_line(&mut line)? == 0 || line.trim() == "end" {
-            break;
-        }
+    r.lines_until_end(|line| {
         let mut it = line.split_whitespace();
         let mut next = || -> anyhow::Result<&str> { it.next().context("short line") };
         out.push((next()?.parse()?, next()?.parse()?, next()?.parse()?));
-    }
-    r.child.wait()?;
+        Ok(())
+    })?;
     Ok(out)
 }
 

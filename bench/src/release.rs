@@ -12,7 +12,7 @@ use crate::proxy_record;
 use crate::util::{self, quantile, us, Row};
 use anyhow::{bail, Context};
 use common::rtt::{RttModel, RttSpec};
-use std::io::{BufRead, Write};
+use std::io::Write;
 use std::net::{SocketAddr, UdpSocket};
 use std::os::fd::AsRawFd;
 use std::path::Path;
@@ -69,14 +69,9 @@ fn start_receiver(count: usize) -> anyhow::Result<util::Server> {
     util::spawn_server(c)
 }
 
-fn collect(mut r: util::Server) -> anyhow::Result<Vec<Option<i128>>> {
+fn collect(r: util::Server) -> anyhow::Result<Vec<Option<i128>>> {
     let mut arr = Vec::new();
-    let mut line = String::new();
-    loop {
-        line.clear();
-        if r.stdout.read_line(&mut line)? == 0 || line.trim() == "end" {
-            break;
-        }
+    r.lines_until_end(|line| {
         let mut it = line.split_whitespace();
         let s: usize = it.next().context("seq")?.parse()?;
         let t: i128 = it.next().context("t")?.parse()?;
@@ -84,8 +79,8 @@ fn collect(mut r: util::Server) -> anyhow::Result<Vec<Option<i128>>> {
             arr.resize(s + 1, None);
         }
         arr[s] = Some(t);
-    }
-    r.child.wait()?;
+        Ok(())
+    })?;
     Ok(arr)
 }
 

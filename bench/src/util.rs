@@ -188,6 +188,26 @@ pub fn spawn_server(mut cmd: Command) -> anyhow::Result<Server> {
     }
 }
 
+impl Server {
+    /// Each line the child prints up to `end` (or its end of output) handed to `each`; then
+    /// wait for the child to exit.
+    pub fn lines_until_end(
+        mut self,
+        mut each: impl FnMut(&str) -> anyhow::Result<()>,
+    ) -> anyhow::Result<()> {
+        let mut line = String::new();
+        loop {
+            line.clear();
+            if self.stdout.read_line(&mut line)? == 0 || line.trim() == "end" {
+                break;
+            }
+            each(&line)?;
+        }
+        self.child.wait()?;
+        Ok(())
+    }
+}
+
 /// SIGTERM the child and wait for it.
 pub fn terminate(child: &mut Child) -> anyhow::Result<()> {
     // SAFETY: signalling our own child by its pid.
