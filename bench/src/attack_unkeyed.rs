@@ -8,8 +8,7 @@
 //! 0.2 s RTT differs from the next by up to a third on this VM, attack or not).
 
 use crate::util::{self, Row};
-use proto::geom::{Command as Cmd, Pose};
-use proto::wire::{self, Header, Packet, SensorPacket};
+use proto::wire;
 use std::net::{SocketAddr, UdpSocket};
 use std::process::Command;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -54,31 +53,6 @@ pub(crate) fn plant(
         v["commands_applied"].as_u64().unwrap_or(0),
         v["j1"].as_f64().unwrap_or(f64::NAN),
     ))
-}
-
-/// A sample of plant `plant_id` reporting `rtt` as measurement `k`.
-fn sample(plant_id: u32, k: u64, rtt: f64) -> Vec<u8> {
-    let mut b = Vec::new();
-    wire::encode(
-        &Packet::Sensor(SensorPacket {
-            header: Header {
-                plant_id,
-                epoch: 1,
-                seq: k,
-                send_time_ns: k,
-            },
-            sample_seq: k,
-            sample_time_ns: k * 10_000_000,
-            pose: Pose::new(0.0, 0.0, 0.0),
-            applied_sample_seq: k - 1,
-            applied: Cmd::new(0.2, 0.0),
-            wheel_speeds: [6.0, 6.0],
-            rtt_sample_seq: k - 1,
-            last_rtt_s: rtt,
-        }),
-        &mut b,
-    );
-    b
 }
 
 /// The processes in front of the plant: a controller with `ctrl_args`, and a proxy with
@@ -155,10 +129,22 @@ fn during(
 }
 
 fn row(what: &str, base: Figures, attacked: Figures, sent: u64, detail: String) -> Row {
-    let ok = base.0 && attacked.0 && (attacked.1 - base.1).abs() <= 0.1 * base.1;
+    j_row(
+        &format!("unkeyed plant J, {what} ({sent} datagrams; {detail}"),
+        base,
+        attacked,
+        true,
+    )
+}
+
+/// The row judging the plant's J under an attack against its run without: the goal reached
+/// both times, J within 10 %, and `also`. `head` names the attack and opens the
+/// parenthesis the commands applied and the J1s close.
+pub(crate) fn j_row(head: &str, base: Figures, attacked: Figures, also: bool) -> Row {
+    let ok = base.0 && attacked.0 && (attacked.1 - base.1).abs() <= 0.1 * base.1 && also;
     Row::new(
         &format!(
-            "unkeyed plant J, {what} ({sent} datagrams; {detail}; commands {} vs {}; J1 {:.4} vs {:.4})",
+            "{head}; commands {} vs {}; J1 {:.4} vs {:.4})",
             attacked.2, base.2, attacked.3, base.3
         ),
         "goal, J within 10 %",
@@ -177,66 +163,7 @@ fn drop_of(r: &serde_json::Value, reason: &str) -> u64 {
 /// one-datagram proxy sources; one source at up to `per_ms` datagrams a millisecond through
 /// the proxy.
 pub fn run(ids: u32, flows: usize, per_ms: u32) -> anyhow::Result<Vec<Row>> {
-    let mut rows = Vec::new();
-
-    let stream = ["--middleware", "stream"];
-    let s = Setup::new("attack-rtt", &stream, false)?;
-    let base = plant(&s.dir, "base", s.front, &stream)?;
-    let (attacked, sent) = during(&s, &stream, |to, flag| {
-        let Ok(sock) = UdpSocket::bind("127.0.3.2:0") else {
-            return 0;
-        };
-        let mut k = 1;
-        while !flag.load(Ordering::Relaxed) {
-            let _ = sock.send_to(&sample(1, k, 3600.0), to);
-            k += 1;
-            std::thread::sleep(Duration::from_micros(6_667));
-        }
-        k - 1
-    })?;
-    let (c, _) = s.finish()?;
-    let detail = format!("{} cpu_budget", drop_of(&c, "cpu_budget"));
-    rows.push(row(
-        "150 samples/s of RTT 3,600 s, stream",
-        base,
-        attacked,
-        sent,
-        detail,
-    ));
-
-    let s = Setup::new("attack-ids", &[], false)?;
-    let base = plant(&s.dir, "base", s.front, &[])?;
-    let (attacked, sent) = during(&s, &["--id", "7"], move |to, flag| {
-        let Ok(sock) = UdpSocket::bind("127.0.3.1:0") else {
-            return 0;
-        };
-        for id in 1_000..1_000 + ids {
-            let _ = sock.send_to(&sample(id, 1, 0.0), to);
-        }
-        let mut id = 1_000 + ids;
-        while !flag.load(Ordering::Relaxed) {
-            for _ in 0..20 {
-                let _ = sock.send_to(&sample(id, 1, 0.0), to);
-                id += 1;
-            }
-            std::thread::sleep(Duration::from_millis(1));
-        }
-        u64::from(id - 1_000)
-    })?;
-    let (c, _) = s.finish()?;
-    let detail = format!(
-        "{} source_rate, {} source_session_cap, {} session_table_full",
-        drop_of(&c, "source_rate"),
-        drop_of(&c, "source_session_cap"),
-        drop_of(&c, "session_table_full")
-    );
-    rows.push(row(
-        &format!("{ids} plant ids from one address, then 20 new a ms"),
-        base,
-        attacked,
-        sent,
-        detail,
-    ));
+    let mut rows = vec![rtt_attack()?, ids_attack(ids)?];
 
     // Through a 0.2 s RTT one run's J differs from the next by up to a third on this VM,
     // attack or not: the medians of three pairs.
@@ -259,6 +186,71 @@ pub fn run(ids: u32, flows: usize, per_ms: u32) -> anyhow::Result<Vec<Row>> {
         detail,
     ));
     Ok(rows)
+}
+
+/// 150 samples/s reporting an RTT of 3,600 s against `--middleware stream`.
+fn rtt_attack() -> anyhow::Result<Row> {
+    let stream = ["--middleware", "stream"];
+    let s = Setup::new("attack-rtt", &stream, false)?;
+    let base = plant(&s.dir, "base", s.front, &stream)?;
+    let (attacked, sent) = during(&s, &stream, |to, flag| {
+        let Ok(sock) = UdpSocket::bind("127.0.3.2:0") else {
+            return 0;
+        };
+        let mut k = 1;
+        while !flag.load(Ordering::Relaxed) {
+            let _ = sock.send_to(&wire::samples::at_rest(1, k, 3600.0), to);
+            k += 1;
+            std::thread::sleep(Duration::from_micros(6_667));
+        }
+        k - 1
+    })?;
+    let (c, _) = s.finish()?;
+    let detail = format!("{} cpu_budget", drop_of(&c, "cpu_budget"));
+    Ok(row(
+        "150 samples/s of RTT 3,600 s, stream",
+        base,
+        attacked,
+        sent,
+        detail,
+    ))
+}
+
+/// `ids` plant ids from one address, then 20 new ones a millisecond.
+fn ids_attack(ids: u32) -> anyhow::Result<Row> {
+    let s = Setup::new("attack-ids", &[], false)?;
+    let base = plant(&s.dir, "base", s.front, &[])?;
+    let (attacked, sent) = during(&s, &["--id", "7"], move |to, flag| {
+        let Ok(sock) = UdpSocket::bind("127.0.3.1:0") else {
+            return 0;
+        };
+        for id in 1_000..1_000 + ids {
+            let _ = sock.send_to(&wire::samples::at_rest(id, 1, 0.0), to);
+        }
+        let mut id = 1_000 + ids;
+        while !flag.load(Ordering::Relaxed) {
+            for _ in 0..20 {
+                let _ = sock.send_to(&wire::samples::at_rest(id, 1, 0.0), to);
+                id += 1;
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        u64::from(id - 1_000)
+    })?;
+    let (c, _) = s.finish()?;
+    let detail = format!(
+        "{} source_rate, {} source_session_cap, {} session_table_full",
+        drop_of(&c, "source_rate"),
+        drop_of(&c, "source_session_cap"),
+        drop_of(&c, "session_table_full")
+    );
+    Ok(row(
+        &format!("{ids} plant ids from one address, then 20 new a ms"),
+        base,
+        attacked,
+        sent,
+        detail,
+    ))
 }
 
 /// One pair: the plant without and with an attack; what the attack sent; its drops.
