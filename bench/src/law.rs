@@ -254,12 +254,21 @@ pub fn run(datagrams: usize, rate: f64) -> anyhow::Result<Vec<Row>> {
     let (up, down) = measure(&text, &sent, &back, &echoed, n)?;
     let rep = util::read_json(&report)?;
     let forwarded = |d: &str| rep[d]["forwarded"].as_u64().unwrap_or(0);
+    // How long the datapath did not spin, near the kernel's real-time allowance (the
+    // host's setting beside it: with throttling off it always spins).
+    let allowance = match shell::rt_budget::RtBudget::kernel_allowance() {
+        Some((share, period)) => format!("{:.0} % of each {period} s", share * 100.0),
+        None => "no real-time throttling".into(),
+    };
     let drops = format!(
-        "up {} / down {}; forwarded {} / {}",
+        "up {} / down {}; forwarded {} / {}; datapath not spinning {:.1} of {:.1} s \
+         (kernel real-time allowance: {allowance})",
         rep["up"]["dropped"],
         rep["down"]["dropped"],
         forwarded("up"),
-        forwarded("down")
+        forwarded("down"),
+        rep["spin_off_s"].as_f64().unwrap_or(0.0),
+        rep["duration_s"].as_f64().unwrap_or(0.0),
     );
     if up.lines == 0 {
         bail!("the proxy recorded no uplink datagram");
