@@ -20,6 +20,11 @@ use std::time::{Duration, Instant};
 
 const SOCKETS: usize = 4;
 
+/// The generator's pacing: it sends what is due in bursts this far apart (each socket's
+/// share with one `sendmmsg`) and sleeps between them, so the controller meets about
+/// `100 N * BURST` datagrams at once (10 at N = 1,000), not the whole period's.
+const BURST: Duration = Duration::from_micros(100);
+
 pub struct Load {
     pub sent: u64,
     pub answered: u64,
@@ -110,6 +115,8 @@ fn send_ticks(
     t: f64,
 ) -> u64 {
     let n = answered.len();
+    // Sleeps of BURST, not rounded up by the default 50 us timer slack.
+    shell::sched::tight_timer_slack();
     let mut batches: Vec<SendBatch> = socks.iter().map(|_| SendBatch::new(64)).collect();
     let mut seqs = vec![0u64; n];
     let mut sent = 0u64;
@@ -121,10 +128,10 @@ fn send_ticks(
         if at >= end {
             break;
         }
-        // Send in ~1 ms bursts, each socket's share with one sendmmsg, and sleep between
-        // them (a spinning generator would take the core the controller needs).
+        // Send in bursts [`BURST`] apart and sleep between them (a spinning generator
+        // would take the core the controller needs).
         let now = Instant::now();
-        if at > now + Duration::from_millis(1) {
+        if at > now + BURST {
             sent += flush(socks, &mut batches);
             std::thread::sleep(at - now);
         }
