@@ -205,9 +205,11 @@ impl Datapath {
         }
         let mut ready = Vec::with_capacity(256);
         loop {
-            let now = self.clock.now();
-            if self.budget.wants_sample(now) {
-                self.budget.handle_cpu(now, rt_budget::thread_cpu_s());
+            if self.budget.is_active() {
+                let now = self.clock.now();
+                if self.budget.wants_sample(now) {
+                    self.budget.handle_cpu(now, rt_budget::thread_cpu_s());
+                }
             }
             let timeout = self.plan_wait()?;
             self.ep.wait(timeout, &mut ready)?;

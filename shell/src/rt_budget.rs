@@ -79,6 +79,12 @@ impl RtBudget {
         Self::allowance_of(read("sched_rt_runtime_us")?, read("sched_rt_period_us")?)
     }
 
+    /// Whether the kernel caps the thread at all: if not, the estimator wants no sample and
+    /// the thread always spins (the caller need not read a clock for it).
+    pub fn is_active(&self) -> bool {
+        self.limit.is_some()
+    }
+
     /// Whether the estimator wants a sample at `now` (s): [`SLICE_S`] after the last.
     pub fn wants_sample(&self, now: f64) -> bool {
         self.limit.is_some() && self.samples.back().is_none_or(|&(t, _)| now - t >= SLICE_S)
@@ -185,7 +191,7 @@ mod tests {
         let mut b = RtBudget::new(None);
         let mut cpu = 0.0;
         assert!(run(&mut b, 0.0, 3.0, 1.0, &mut cpu).iter().all(|&s| s));
-        assert!(!b.wants_sample(1.0));
+        assert!(!b.is_active() && !b.wants_sample(1.0));
         assert_eq!(b.spin_off_s(3.0), 0.0);
     }
 
