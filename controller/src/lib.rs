@@ -327,12 +327,7 @@ impl Server {
     /// Take what the socket holds into `rx`: polled within [`POLL_WINDOW`] of the last
     /// batch, else waited for (at most [`MAX_WAIT`]). The number of datagrams taken.
     fn receive(&mut self, rx: &mut RecvBatch) -> usize {
-        if self.budget.is_active() {
-            let now = self.clock.now();
-            if self.budget.wants_sample(now) {
-                self.budget.handle_cpu(now, rt_budget::thread_cpu_s());
-            }
-        }
+        rt_budget::sample(&mut self.budget, || self.clock.now());
         let polling =
             self.budget.poll_spin() && self.poll_until.is_some_and(|t| Instant::now() < t);
         let got = match polling {

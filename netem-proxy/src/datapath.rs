@@ -205,12 +205,7 @@ impl Datapath {
         }
         let mut ready = Vec::with_capacity(256);
         loop {
-            if self.budget.is_active() {
-                let now = self.clock.now();
-                if self.budget.wants_sample(now) {
-                    self.budget.handle_cpu(now, rt_budget::thread_cpu_s());
-                }
-            }
+            rt_budget::sample(&mut self.budget, || self.clock.now());
             let timeout = self.plan_wait()?;
             self.ep.wait(timeout, &mut ready)?;
             for &tok in &ready {

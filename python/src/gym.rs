@@ -505,16 +505,7 @@ fn step_all(
     let n = envs.len();
     let mut out = vec![(0.0, 0u8, 0u8); n];
     if threads < 2 {
-        for k in 0..n {
-            out[k] = advance(
-                &mut envs[k],
-                &mut ended[k],
-                &mut seeds[k],
-                &mut obs[k * OBS_LEN..(k + 1) * OBS_LEN],
-                acts[k],
-                n,
-            )?;
-        }
+        advance_chunk((envs, ended, seeds, obs, &mut out), acts, n)?;
         return Ok(out);
     }
     let chunk = n.div_ceil(threads);
@@ -527,20 +518,8 @@ fn step_all(
             .zip(out.chunks_mut(chunk))
             .enumerate()
             .map(|(ci, ((((e, d), s), o), r))| {
-                sc.spawn(move || -> PyResult<()> {
-                    for i in 0..e.len() {
-                        let k = ci * chunk + i;
-                        r[i] = advance(
-                            &mut e[i],
-                            &mut d[i],
-                            &mut s[i],
-                            &mut o[i * OBS_LEN..(i + 1) * OBS_LEN],
-                            acts[k],
-                            n,
-                        )?;
-                    }
-                    Ok(())
-                })
+                let acts = &acts[ci * chunk..];
+                sc.spawn(move || advance_chunk((e, d, s, o, r), acts, n))
             })
             .collect();
         hs.into_iter()
@@ -554,4 +533,28 @@ fn step_all(
         r?;
     }
     Ok(out)
+}
+
+/// One run of consecutive environments, their flags, seeds, observations and results:
+/// [`advance`] each with its action (`acts` starts at the run's first), `n` in all.
+type Chunk<'a> = (
+    &'a mut [Env],
+    &'a mut [bool],
+    &'a mut [u64],
+    &'a mut [f32],
+    &'a mut [(f64, u8, u8)],
+);
+
+fn advance_chunk((e, d, s, o, r): Chunk<'_>, acts: &[Command], n: usize) -> PyResult<()> {
+    for i in 0..e.len() {
+        r[i] = advance(
+            &mut e[i],
+            &mut d[i],
+            &mut s[i],
+            &mut o[i * OBS_LEN..(i + 1) * OBS_LEN],
+            acts[i],
+            n,
+        )?;
+    }
+    Ok(())
 }

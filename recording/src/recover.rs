@@ -64,10 +64,10 @@ fn chunk_records(data: &[u8]) -> (Vec<Record<'_>>, usize) {
 /// then its records as far as they go.
 /// Also the bytes of `rest` they end at.
 fn open_chunk<'a>(shown: &str, rest: &'a [u8]) -> Result<(Vec<Record<'a>>, usize), RecoverError> {
-    let Some(name_len) = rest.get(28..32) else {
+    let Some(name_len) = rest.get(28..32).and_then(|b| <[u8; 4]>::try_from(b).ok()) else {
         return Ok((Vec::new(), 0));
     };
-    let name_len = u32::from_le_bytes(name_len.try_into().expect("4 bytes")) as usize;
+    let name_len = u32::from_le_bytes(name_len) as usize;
     let Some(name) = rest.get(32..32 + name_len) else {
         return Ok((Vec::new(), 0));
     };

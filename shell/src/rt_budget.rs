@@ -101,7 +101,9 @@ impl RtBudget {
         while self.samples.len() > 2 && now - self.samples[1].0 >= self.period_s {
             self.samples.pop_front();
         }
-        let &(t0, c0) = self.samples.front().expect("just pushed");
+        let Some(&(t0, c0)) = self.samples.front() else {
+            return;
+        };
         let span = now - t0;
         if span < SLICE_S {
             return;
@@ -129,6 +131,17 @@ impl RtBudget {
     /// Seconds with spinning stopped, up to `now`.
     pub fn spin_off_s(&self, now: f64) -> f64 {
         self.off_s + self.off_since.map_or(0.0, |t| now - t)
+    }
+}
+
+/// Show `budget` the calling thread's CPU time when it wants a sample, the clock read
+/// (`now`, s) only then: what a thread that spins calls once per loop.
+pub fn sample(budget: &mut RtBudget, now: impl FnOnce() -> f64) {
+    if budget.is_active() {
+        let now = now();
+        if budget.wants_sample(now) {
+            budget.handle_cpu(now, thread_cpu_s());
+        }
     }
 }
 
